@@ -1,0 +1,344 @@
+use super::*;
+use artemis_model::{Model, integrate, load_default};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Stand posture of config/controller.toml (CoM over mid-foot).
+fn stand_q(model: &Model) -> Vec<f64> {
+    let mut q = model.neutral();
+    let set = |q: &mut Vec<f64>, name: &str, x: f64| {
+        let k = model.joint_index(name).unwrap();
+        q[7 + k] = x;
+    };
+    for side in ["left", "right"] {
+        set(&mut q, &format!("{side}_hip_pitch"), -0.4);
+        set(&mut q, &format!("{side}_knee_pitch"), 0.93);
+        set(&mut q, &format!("{side}_ankle_pitch"), -0.53);
+    }
+    set(&mut q, "left_shoulder_roll", -1.45);
+    set(&mut q, "right_shoulder_roll", 1.45);
+    // Put the soles on z = 0.
+    let mut d = Data::new(model);
+    artemis_model::frames_forward_kinematics(model, &mut d, &q);
+    let f = model.frame_index("left_sole").unwrap();
+    q[2] -= d.o_mf[f].t.z;
+    q
+}
+
+fn input<'a>(wbc: &Wbc, q: &'a [f64], v: &'a [f64], contact: [bool; 4]) -> WbcInput<'a> {
+    let st = wbc.state();
+    WbcInput {
+        q,
+        v,
+        contact,
+        com: Ref3 {
+            pos: st.com,
+            ..Default::default()
+        },
+        body_rotation: artemis_model::base_placement(q).r,
+        body_angular: (Vec3::zeros(), Vec3::zeros()),
+        stance_points: st.points,
+        swing: [None, None],
+        arm_posture: core::array::from_fn(|i| q[7 + 10 + i]),
+        head_posture: [q[7 + 18], q[7 + 19]],
+    }
+}
+
+fn wbc(model: &Model) -> Wbc {
+    Wbc::new(model, WbcParams::balancing(), SolverSettings::default()).unwrap()
+}
+
+/// Residual of the full dynamics `M q̈ + h − Sᵀτ − J_cᵀ f`, evaluated independently with RNEA.
+fn dynamics_residual(model: &Model, q: &[f64], v: &[f64], sol: &WbcSolution) -> f64 {
+    let mut d = Data::new(model);
+    let tau = rnea(model, &mut d, q, v, &sol.qdd).clone();
+    compute_joint_jacobians(model, &mut d, q);
+    let mut gf = vec![0.0; NV];
+    for k in 0..N_JOINTS {
+        gf[6 + k] += sol.tau[k];
+    }
+    for (p, name) in CONTACT_POINTS.iter().enumerate() {
+        let f = model.frame_index(name).unwrap();
+        let j = frame_jacobian(model, &mut d, f, ReferenceFrame::LocalWorldAligned);
+        for c in 0..NV {
+            gf[c] += (0..3).map(|r| j[(r, c)] * sol.forces[p][r]).sum::<f64>();
+        }
+    }
+    (0..NV).map(|i| (tau[i] - gf[i]).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn standing_solution_satisfies_dynamics_friction_and_torque_limits() {
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let v = vec![0.0; NV];
+    let mut w = wbc(&model);
+    w.update_model(&model, &q, &v);
+    let inp = input(&w, &q, &v, [true; 4]);
+    let sol = w.solve(&model, &inp).unwrap();
+    assert!(Wbc::usable(sol.info.status));
+    let res = dynamics_residual(&model, &q, &v, &sol);
+    assert!(res < 1e-4, "dynamics residual {res} N(m)");
+    let mu = WbcParams::balancing().friction;
+    let mut fz = 0.0;
+    for f in sol.forces {
+        assert!(f.z >= -1e-6, "pulling contact {f:?}");
+        assert!(f.x.abs() <= mu * f.z + 1e-6 && f.y.abs() <= mu * f.z + 1e-6);
+        fz += f.z;
+    }
+    // At rest and holding still, the feet carry the weight.
+    let mg = model.total_mass * 9.81;
+    assert!((fz - mg).abs() < 0.02 * mg, "Σfz = {fz}, mg = {mg}");
+    for (k, t) in sol.tau.iter().enumerate() {
+        assert!(t.abs() <= model.effort_limits[k] + 1e-9);
+    }
+    // Holding still: small accelerations.
+    let qdd_max = sol.qdd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(qdd_max < 0.5, "q̈ max {qdd_max}");
+}
+
+#[test]
+fn random_states_and_targets_respect_every_constraint() {
+    let model = load_default().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let q0 = stand_q(&model);
+    let mut w = wbc(&model);
+    for trial in 0..20 {
+        let mut q = q0.clone();
+        for k in 0..N_JOINTS {
+            q[7 + k] += rng.random_range(-0.1..0.1);
+        }
+        let v: Vec<f64> = (0..NV).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let contact = [
+            rng.random_bool(0.8),
+            rng.random_bool(0.8),
+            rng.random_bool(0.8),
+            rng.random_bool(0.8),
+        ];
+        w.update_model(&model, &q, &v);
+        let mut inp = input(&w, &q, &v, contact);
+        inp.com.pos += Vec3::new(
+            rng.random_range(-0.1..0.1),
+            rng.random_range(-0.1..0.1),
+            rng.random_range(-0.1..0.1),
+        );
+        let sol = w
+            .solve(&model, &inp)
+            .unwrap_or_else(|e| panic!("trial {trial}: {e}"));
+        let res = dynamics_residual(&model, &q, &v, &sol);
+        let scale = w
+            .nonlinear_effects()
+            .iter()
+            .fold(1.0f64, |m, x| m.max(x.abs()));
+        assert!(res < 1e-5 * scale, "trial {trial}: residual {res}");
+        for (p, f) in sol.forces.iter().enumerate() {
+            if !contact[p] {
+                assert_eq!(*f, Vec3::zeros());
+                continue;
+            }
+            let tol = 1e-5 * (1.0 + f.z.abs());
+            assert!(f.z >= -tol && f.z <= 1500.0 + tol, "trial {trial}: {f:?}");
+            assert!(f.x.abs() <= 0.7 * f.z + tol, "trial {trial}: {f:?}");
+            assert!(f.y.abs() <= 0.7 * f.z + tol, "trial {trial}: {f:?}");
+        }
+        for (k, t) in sol.tau.iter().enumerate() {
+            assert!(t.abs() <= model.effort_limits[k] + 1e-9);
+        }
+    }
+}
+
+#[test]
+fn contact_set_changes_keep_solving_with_the_same_structure() {
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let v = vec![0.0; NV];
+    let mut w = wbc(&model);
+    let patterns = [
+        [true; 4],
+        [true, true, false, false],
+        [false; 4],
+        [false, false, true, true],
+        [true, false, false, true],
+        [true; 4],
+    ];
+    let nnz = {
+        w.update_model(&model, &q, &v);
+        let inp = input(&w, &q, &v, patterns[0]);
+        w.solve(&model, &inp).unwrap();
+        let (p, _, a, _) = w.qp().csc();
+        (p.nzval.len(), a.nzval.len())
+    };
+    for c in patterns {
+        w.update_model(&model, &q, &v);
+        let inp = input(&w, &q, &v, c);
+        let sol = w.solve(&model, &inp).unwrap();
+        assert!(dynamics_residual(&model, &q, &v, &sol) < 1e-4, "{c:?}");
+        let loaded: f64 = sol.forces.iter().map(|f| f.z).sum();
+        if c == [false; 4] {
+            // Flight: no force, the whole robot falls at g.
+            assert_eq!(loaded, 0.0);
+            let (ag, bias) = w.centroidal();
+            let mut mcdd = 0.0;
+            for k in 0..NV {
+                mcdd += ag[(2, k)] * sol.qdd[k];
+            }
+            let cdd = (mcdd + bias[2]) / model.total_mass;
+            assert!((cdd + 9.81).abs() < 1e-4, "CoM z̈ in flight {cdd}");
+        } else {
+            assert!(loaded > 100.0, "{c:?}: Σfz {loaded}");
+        }
+        let (p, _, a, _) = w.qp().csc();
+        assert_eq!((p.nzval.len(), a.nzval.len()), nnz);
+    }
+}
+
+#[test]
+fn centroidal_bias_matches_finite_differences() {
+    let model = load_default().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut w = wbc(&model);
+    let mut d = Data::new(&model);
+    for _ in 0..5 {
+        let mut q = stand_q(&model);
+        for k in 0..N_JOINTS {
+            q[7 + k] += rng.random_range(-0.3..0.3);
+        }
+        let v: Vec<f64> = (0..NV).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f64> = (0..NV).map(|_| rng.random_range(-1.0..1.0)).collect();
+        w.update_model(&model, &q, &v);
+        let (ag, bias) = w.centroidal();
+        let predicted: Vec<f64> = (0..6)
+            .map(|r| (0..NV).map(|c| ag[(r, c)] * a[c]).sum::<f64>() + bias[r])
+            .collect();
+        let dt = 1e-6;
+        let h_at = |d: &mut Data, s: f64| {
+            let dv: Vec<f64> = (0..NV).map(|k| v[k] * s + 0.5 * a[k] * s * s).collect();
+            let mut qs = vec![0.0; model.nq];
+            integrate(&model, &q, &dv, 1.0, &mut qs);
+            let vs: Vec<f64> = (0..NV).map(|k| v[k] + a[k] * s).collect();
+            let ag = centroidal_momentum_matrix(&model, d, &qs).clone();
+            (0..6)
+                .map(|r| (0..NV).map(|c| ag[(r, c)] * vs[c]).sum::<f64>())
+                .collect::<Vec<f64>>()
+        };
+        let hp = h_at(&mut d, dt);
+        let hm = h_at(&mut d, -dt);
+        for r in 0..6 {
+            let fd = (hp[r] - hm[r]) / (2.0 * dt);
+            assert!(
+                (fd - predicted[r]).abs() < 1e-4 * (1.0 + fd.abs()),
+                "row {r}: finite difference {fd}, model {}",
+                predicted[r]
+            );
+        }
+    }
+}
+
+#[test]
+fn single_task_without_active_constraints_is_the_least_squares_solution() {
+    // min ½ Σ w_i (J_i x − r_i)² + ½ ε |x|², with box constraints far away.
+    use artemis_model::nalgebra::{DMatrix, DVector};
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (n, rows) = (6, 4);
+    let j = DMatrix::from_fn(rows, n, |_, _| rng.random_range(-1.0..1.0));
+    let r = DVector::from_fn(rows, |_, _| rng.random_range(-1.0..1.0));
+    let w = DVector::from_fn(rows, |_, _| rng.random_range(0.5..2.0));
+    let eps = 1e-3;
+    // One equality (x_0 + x_1 = b) that the unconstrained optimum already satisfies would
+    // be active by definition, so use only loose bounds |x_i| ≤ 100.
+    let mut qp = FixedQp::new(
+        n,
+        0,
+        2 * n,
+        |_, _| true,
+        |r, c| r % n == c,
+        SolverSettings::default().clarabel(),
+    );
+    qp.clear();
+    let idx: Vec<usize> = (0..n).collect();
+    for i in 0..rows {
+        let row: Vec<f64> = (0..n).map(|c| j[(i, c)]).collect();
+        qp.add_row(&idx, &row, r[i], w[i]);
+    }
+    for i in 0..n {
+        qp.add_diag(i, eps);
+        qp.set_a(i, i, 1.0);
+        qp.b[i] = 100.0;
+        qp.set_a(n + i, i, -1.0);
+        qp.b[n + i] = 100.0;
+    }
+    qp.solve().unwrap();
+    let wm = DMatrix::from_diagonal(&w);
+    let h = j.transpose() * &wm * &j + DMatrix::identity(n, n) * eps;
+    let x = h.lu().solve(&(j.transpose() * &wm * &r)).unwrap();
+    for i in 0..n {
+        assert!(
+            (qp.x[i] - x[i]).abs() < 1e-6 * (1.0 + x[i].abs()),
+            "x[{i}] = {}, analytic {}",
+            qp.x[i],
+            x[i]
+        );
+    }
+}
+
+#[test]
+fn infeasible_and_non_finite_problems_are_errors_not_panics() {
+    // x ≤ −1 and −x ≤ −1 (x ≥ 1): infeasible.
+    let mut qp = FixedQp::new(
+        1,
+        0,
+        2,
+        |_, _| true,
+        |_, _| true,
+        SolverSettings::default().clarabel(),
+    );
+    qp.clear();
+    qp.add_diag(0, 1.0);
+    qp.set_a(0, 0, 1.0);
+    qp.b[0] = -1.0;
+    qp.set_a(1, 0, -1.0);
+    qp.b[1] = -1.0;
+    match qp.solve() {
+        Err(QpError::Failed(info)) => assert!(!Wbc::usable(info.status)),
+        other => panic!("expected a failed solve, got {other:?}"),
+    }
+    // NaN in the state never reaches the solver.
+    let model = load_default().unwrap();
+    let mut w = wbc(&model);
+    let mut q = stand_q(&model);
+    let v = vec![0.0; NV];
+    w.update_model(&model, &q, &v);
+    let st_points = w.state().points;
+    q[9] = f64::NAN;
+    let inp = WbcInput {
+        stance_points: st_points,
+        ..input(&w, &q, &v, [true; 4])
+    };
+    assert_eq!(w.solve(&model, &inp).unwrap_err(), QpError::NonFinite);
+    // A NaN target is caught before the solve as well.
+    let q = stand_q(&model);
+    let mut inp = input(&w, &q, &v, [true; 4]);
+    inp.com.pos.x = f64::NAN;
+    assert_eq!(w.solve(&model, &inp).unwrap_err(), QpError::NonFinite);
+    // And the solver still works afterwards.
+    let inp = input(&w, &q, &v, [true; 4]);
+    assert!(w.solve(&model, &inp).is_ok());
+}
+
+#[test]
+fn com_task_accelerates_the_com_toward_its_target() {
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let v = vec![0.0; NV];
+    let mut w = wbc(&model);
+    w.update_model(&model, &q, &v);
+    let mut inp = input(&w, &q, &v, [true; 4]);
+    inp.com.pos.z -= 0.05;
+    let sol = w.solve(&model, &inp).unwrap();
+    let (ag, bias) = w.centroidal();
+    let czdd = ((0..NV).map(|c| ag[(2, c)] * sol.qdd[c]).sum::<f64>() + bias[2]) / model.total_mass;
+    // K_p,z = 50 on a 5 cm error: about −2.5 m/s², unloaded from the feet.
+    assert!(czdd < -1.5 && czdd > -3.0, "CoM z̈ = {czdd}");
+    let fz: f64 = sol.forces.iter().map(|f| f.z).sum();
+    assert!(fz < model.total_mass * 9.81 * 0.9);
+}
