@@ -385,17 +385,51 @@ message! {
         pub base_lin_vel: [f64; 3],
         /// Estimated base angular velocity in the body frame, rad/s.
         pub base_ang_vel: [f64; 3],
+        /// Estimated centre of mass in the world (from the estimated base pose), m.
+        pub com_position: [f64; 3],
+        /// The whole-body controller's CoM target in the world, m (zero outside WBC states).
+        pub com_target: [f64; 3],
+        /// Operator set-point in force after clamping: `[vx, vy, yaw_rate]` (m/s, m/s, rad/s).
+        pub setpoint_velocity: [f64; 3],
+        /// Operator set-point in force: body `[roll, pitch, yaw]` (rad; yaw relative to the
+        /// heading held when the behaviour started).
+        pub setpoint_rpy: [f64; 3],
+        /// Operator set-point in force: CoM height above the ground, m.
+        pub setpoint_com_height: f64,
+        /// Operator set-point in force: lift-off percentage (Eq. 3.6).
+        pub setpoint_lift_off: f64,
+        /// Solve time of the last whole-body QP, ns (0 if none ran).
+        pub wbc_solve_time_ns: u64,
+        /// Maximum whole-body QP solve time since start, ns.
+        pub wbc_solve_time_max_ns: u64,
+        /// Whole-body QPs solved since start.
+        pub wbc_solves: u64,
+        /// Ticks on which the WBC returned its bounded fallback (failed, infeasible or
+        /// over its time limit) since start.
+        pub wbc_fallbacks: u64,
+        /// 500 Hz steps that missed their deadline since start.
+        pub wbc_deadline_misses: u64,
+        /// Interior-point iterations of the last whole-body QP.
+        pub wbc_iterations: u32,
+        /// [`SetpointField`] bits of the set-point fields the controller clamped (latest
+        /// operator command).
+        pub clamped: u32,
         /// Estimated contact state `[left, right]` (1 = in contact).
         pub contact: [u8; 2],
         /// [`FsmState`] as a raw byte; read it through [`ControllerStatus::state`].
         pub state: u8,
+        /// The last refused [`ModeRequest`] as a raw byte (0 = none refused).
+        pub refused_request: u8,
+        /// 1 if the last WBC step used the fallback instead of a QP solution.
+        pub wbc_fallback_active: u8,
         /// Explicit padding; always zero.
-        pub _pad: [u8; 5],
+        pub _pad: [u8; 3],
     }
 }
 
 message! {
-    /// Operator command, 10 Hz (Section 4.3).
+    /// Operator command, 10 Hz (Section 4.3, step 2). Fields whose [`SetpointField`] bit is
+    /// clear in `fields` are not set by this command and keep their value in the controller.
     pub struct OperatorCommand ("artemis::OperatorCommand", services::OPERATOR_COMMAND) {
         /// Common header.
         pub header: Header,
@@ -407,13 +441,83 @@ message! {
         pub yaw_rate: f64,
         /// Desired CoM height above the ground, m.
         pub com_height: f64,
+        /// Desired body roll, rad.
+        pub roll: f64,
+        /// Desired body pitch, rad.
+        pub pitch: f64,
+        /// Desired body yaw relative to the heading held when the behaviour started, rad.
+        pub yaw: f64,
+        /// Lift-off percentage of the gait (Eq. 3.6); 1 = walking, below 1 = flight phases.
+        pub lift_off_percentage: f64,
+        /// [`SetpointField`] bits: which set-point fields this command sets.
+        pub fields: u32,
         /// [`ModeRequest`] as a raw byte; read it through [`OperatorCommand::mode_request`].
         pub mode_request: u8,
         /// 1 = re-arm request (clears a latched HALT_DAMPING). Act on each sample (new `seq`)
         /// that carries it, not on the level.
         pub rearm: u8,
         /// Explicit padding; always zero.
-        pub _pad: [u8; 6],
+        pub _pad: [u8; 2],
+    }
+}
+
+/// Bits of [`OperatorCommand::fields`] and [`ControllerStatus::clamped`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum SetpointField {
+    /// `vx`.
+    Vx = 1,
+    /// `vy`.
+    Vy = 2,
+    /// `yaw_rate`.
+    YawRate = 4,
+    /// `com_height`.
+    ComHeight = 8,
+    /// `roll`.
+    Roll = 16,
+    /// `pitch`.
+    Pitch = 32,
+    /// `yaw`.
+    Yaw = 64,
+    /// `lift_off_percentage`.
+    LiftOff = 128,
+}
+
+impl SetpointField {
+    /// Every field, in message order.
+    pub const ALL: [SetpointField; 8] = [
+        SetpointField::Vx,
+        SetpointField::Vy,
+        SetpointField::YawRate,
+        SetpointField::ComHeight,
+        SetpointField::Roll,
+        SetpointField::Pitch,
+        SetpointField::Yaw,
+        SetpointField::LiftOff,
+    ];
+    /// The bit.
+    pub const fn bit(self) -> u32 {
+        self as u32
+    }
+    /// The field's name in the message (and on the `artemis command` line).
+    pub const fn name(self) -> &'static str {
+        match self {
+            SetpointField::Vx => "vx",
+            SetpointField::Vy => "vy",
+            SetpointField::YawRate => "yaw_rate",
+            SetpointField::ComHeight => "com_height",
+            SetpointField::Roll => "roll",
+            SetpointField::Pitch => "pitch",
+            SetpointField::Yaw => "yaw",
+            SetpointField::LiftOff => "lift_off_percentage",
+        }
+    }
+    /// Names of the fields whose bits are set in `mask`.
+    pub fn names(mask: u32) -> impl Iterator<Item = &'static str> {
+        Self::ALL
+            .into_iter()
+            .filter(move |f| mask & f.bit() != 0)
+            .map(|f| f.name())
     }
 }
 
@@ -613,6 +717,37 @@ impl OperatorCommand {
     pub fn set_mode_request(&mut self, mode: ModeRequest) {
         self.mode_request = mode.as_u8();
     }
+    /// True if this command sets `field`.
+    pub fn sets(&self, field: SetpointField) -> bool {
+        self.fields & field.bit() != 0
+    }
+    /// The value of `field` in this command.
+    pub fn value(&self, field: SetpointField) -> f64 {
+        match field {
+            SetpointField::Vx => self.vx,
+            SetpointField::Vy => self.vy,
+            SetpointField::YawRate => self.yaw_rate,
+            SetpointField::ComHeight => self.com_height,
+            SetpointField::Roll => self.roll,
+            SetpointField::Pitch => self.pitch,
+            SetpointField::Yaw => self.yaw,
+            SetpointField::LiftOff => self.lift_off_percentage,
+        }
+    }
+    /// Sets `field` to `value` and marks it set.
+    pub fn set(&mut self, field: SetpointField, value: f64) {
+        match field {
+            SetpointField::Vx => self.vx = value,
+            SetpointField::Vy => self.vy = value,
+            SetpointField::YawRate => self.yaw_rate = value,
+            SetpointField::ComHeight => self.com_height = value,
+            SetpointField::Roll => self.roll = value,
+            SetpointField::Pitch => self.pitch = value,
+            SetpointField::Yaw => self.yaw = value,
+            SetpointField::LiftOff => self.lift_off_percentage = value,
+        }
+        self.fields |= field.bit();
+    }
 }
 
 impl SimGroundTruth {
@@ -651,8 +786,8 @@ const _: () = {
     assert!(size_of::<ImuSample>() == H + 8 + 80);
     assert!(size_of::<JointCommand>() == H + 8 + 5 * J + 8);
     assert!(size_of::<SafetyStatus>() == H + 48 + 8 + 64);
-    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 8);
-    assert!(size_of::<OperatorCommand>() == H + 32 + 8);
+    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 40 + 8 + 8);
+    assert!(size_of::<OperatorCommand>() == H + 64 + 8);
     assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 8);
     assert!(size_of::<SimPush>() == H + 32 + 32);
     assert!(size_of::<SimPush>().is_multiple_of(8));
