@@ -86,11 +86,43 @@ fn enum_name<E: core::fmt::Display, R>(r: Result<E, R>) -> EnumName {
     }
 }
 
-/// A variant name on the stack (no allocation per message).
-#[derive(Default)]
+/// Comma-separated [`SetpointField`](artemis_msgs::SetpointField) names of `mask`'s bits
+/// (unknown bits are named by number).
+fn field_names(mask: u32) -> EnumName {
+    use core::fmt::Write;
+    let mut s = EnumName::default();
+    for (i, n) in artemis_msgs::SetpointField::names(mask).enumerate() {
+        if i > 0 {
+            s.push(",");
+        }
+        s.push(n);
+    }
+    let known = artemis_msgs::SetpointField::ALL
+        .iter()
+        .fold(0, |m, f| m | f.bit());
+    let unknown = mask & !known;
+    if unknown != 0 {
+        let _ = write!(
+            s,
+            "{}unknown 0x{unknown:x}",
+            if s.len > 0 { "," } else { "" }
+        );
+    }
+    s
+}
+
+/// A variant name (or a short list of names) on the stack (no allocation per message).
 struct EnumName {
-    buf: [u8; 32],
+    buf: [u8; 96],
     len: usize,
+}
+impl Default for EnumName {
+    fn default() -> Self {
+        EnumName {
+            buf: [0; 96],
+            len: 0,
+        }
+    }
 }
 impl EnumName {
     fn push(&mut self, s: &str) {
@@ -286,6 +318,76 @@ impl LogMessage for ControllerStatus {
             "estimated base angular velocity, body frame, rad/s",
             &self.base_ang_vel,
         );
+        v.f64s(
+            "com_position",
+            "estimated centre of mass in the world [x, y, z], m",
+            &self.com_position,
+        );
+        v.f64s(
+            "com_target",
+            "whole-body controller's CoM target in the world [x, y, z], m (zero outside WBC states)",
+            &self.com_target,
+        );
+        v.f64s(
+            "setpoint_velocity",
+            "operator set-point in force after clamping [vx, vy, yaw_rate], m/s, m/s, rad/s",
+            &self.setpoint_velocity,
+        );
+        v.f64s(
+            "setpoint_rpy",
+            "operator set-point in force: body [roll, pitch, yaw], rad (yaw relative to the heading held when the behaviour started)",
+            &self.setpoint_rpy,
+        );
+        v.f64(
+            "setpoint_com_height",
+            "operator set-point in force: CoM height above the ground, m",
+            self.setpoint_com_height,
+        );
+        v.f64(
+            "setpoint_lift_off",
+            "operator set-point in force: lift-off percentage (Eq. 3.6)",
+            self.setpoint_lift_off,
+        );
+        v.u64(
+            "wbc_solve_time_ns",
+            "solve time of the last whole-body QP, ns (0 if none ran)",
+            self.wbc_solve_time_ns,
+        );
+        v.u64(
+            "wbc_solve_time_max_ns",
+            "maximum whole-body QP solve time since start, ns",
+            self.wbc_solve_time_max_ns,
+        );
+        v.u64(
+            "wbc_solves",
+            "whole-body QPs solved since start",
+            self.wbc_solves,
+        );
+        v.u64(
+            "wbc_fallbacks",
+            "ticks on which the WBC returned its bounded fallback since start",
+            self.wbc_fallbacks,
+        );
+        v.u64(
+            "wbc_deadline_misses",
+            "500 Hz steps that missed their deadline since start",
+            self.wbc_deadline_misses,
+        );
+        v.u64(
+            "wbc_iterations",
+            "interior-point iterations of the last whole-body QP",
+            self.wbc_iterations as u64,
+        );
+        v.u64(
+            "clamped",
+            "SetpointField bits of the set-point fields the controller clamped",
+            self.clamped as u64,
+        );
+        v.str(
+            "clamped_names",
+            "names of the clamped set-point fields, comma-separated",
+            field_names(self.clamped).as_str(),
+        );
         v.u8s(
             "contact",
             "estimated contact [left, right] (1 = in contact)",
@@ -296,6 +398,21 @@ impl LogMessage for ControllerStatus {
             "state_name",
             "FsmState name",
             enum_name(self.state()).as_str(),
+        );
+        v.u64(
+            "refused_request",
+            "last refused ModeRequest byte (0 = none refused)",
+            self.refused_request as u64,
+        );
+        v.str(
+            "refused_request_name",
+            "last refused ModeRequest name (None = none refused)",
+            enum_name(artemis_msgs::ModeRequest::try_from(self.refused_request)).as_str(),
+        );
+        v.u64(
+            "wbc_fallback_active",
+            "1 if the last WBC step used the fallback instead of a QP solution",
+            self.wbc_fallback_active as u64,
         );
     }
 }
@@ -313,7 +430,33 @@ impl LogMessage for OperatorCommand {
             "desired CoM height above the ground, m",
             self.com_height,
         );
-        v.u64("mode_request", "ModeRequest byte", self.mode_request as u64);
+        v.f64("roll", "desired body roll, rad", self.roll);
+        v.f64("pitch", "desired body pitch, rad", self.pitch);
+        v.f64(
+            "yaw",
+            "desired body yaw relative to the heading held when the behaviour started, rad",
+            self.yaw,
+        );
+        v.f64(
+            "lift_off_percentage",
+            "lift-off percentage of the gait (Eq. 3.6); 1 = walking, below 1 = flight phases",
+            self.lift_off_percentage,
+        );
+        v.u64(
+            "fields",
+            "SetpointField bits: which set-point fields this command sets (clear = keep)",
+            self.fields as u64,
+        );
+        v.str(
+            "fields_names",
+            "names of the set-point fields this command sets, comma-separated",
+            field_names(self.fields).as_str(),
+        );
+        v.u64(
+            "mode_request",
+            "ModeRequest byte: the operator's requested mode, as a level",
+            self.mode_request as u64,
+        );
         v.str(
             "mode_request_name",
             "ModeRequest name",
@@ -393,6 +536,11 @@ impl LogMessage for SimGroundTruth {
             "applied_mode_name",
             "AppliedMode name",
             enum_name(self.applied_mode()).as_str(),
+        );
+        v.u64(
+            "held",
+            "1 while the sim holds the robot in its initial state (no Command-mode command applied yet)",
+            self.held as u64,
         );
     }
 }
@@ -639,6 +787,118 @@ mod tests {
         let v = check(&SimPush::new("body", [f64::NAN, 0.0, 0.0], 0.15));
         assert!(v["force"][0].is_null());
         assert_eq!(v["valid"], "non-finite force");
+    }
+
+    /// Every field of the struct (but the header, which is logged as `stamp_ns` and `seq`, and
+    /// padding) is logged under its own name, so a field added to the contract cannot be
+    /// forgotten here.
+    fn logs_every_field<M: LogMessage + Default>() {
+        let d = M::LAYOUT_DESCRIPTION;
+        let body = &d[d.find('{').unwrap() + 1..d.rfind('}').unwrap()];
+        let schema = json_schema::<M>();
+        let mut n = 0;
+        // `name:type;` declarations; array types (`[f64; N]`) hold a `;` of their own.
+        let mut depth = 0;
+        let decls = body.split(|c| {
+            match c {
+                '[' => depth += 1,
+                ']' => depth -= 1,
+                _ => {}
+            }
+            c == ';' && depth == 0
+        });
+        for decl in decls.filter(|x| !x.is_empty()) {
+            let name = decl.split(':').next().unwrap().trim();
+            if name == "header" || name.starts_with('_') {
+                continue;
+            }
+            assert!(
+                schema["properties"][name].is_object(),
+                "{}: field {name} is not logged",
+                M::SCHEMA_NAME
+            );
+            n += 1;
+        }
+        assert!(n > 0, "{d}");
+        assert!(
+            schema["properties"]["stamp_ns"].is_object() && schema["properties"]["seq"].is_object()
+        );
+    }
+
+    #[test]
+    fn every_contract_field_is_logged_under_its_name() {
+        logs_every_field::<JointState>();
+        logs_every_field::<ImuSample>();
+        logs_every_field::<JointCommand>();
+        logs_every_field::<SafetyStatus>();
+        logs_every_field::<ControllerStatus>();
+        logs_every_field::<OperatorCommand>();
+        logs_every_field::<SimGroundTruth>();
+        logs_every_field::<SimPush>();
+    }
+
+    #[test]
+    #[allow(clippy::field_reassign_with_default)]
+    fn set_point_fields_masks_and_wbc_counters_are_encoded() {
+        use artemis_msgs::{ModeRequest, SetpointField};
+        let mut op = OperatorCommand::default();
+        op.set(SetpointField::ComHeight, 0.85);
+        op.set(SetpointField::Pitch, 0.1);
+        op.set(SetpointField::LiftOff, 0.6);
+        op.set_mode_request(ModeRequest::Balance);
+        let v = check(&op);
+        assert_eq!(v["com_height"], 0.85);
+        assert_eq!(v["pitch"], 0.1);
+        assert_eq!(v["lift_off_percentage"], 0.6);
+        assert_eq!(v["fields"], 8 + 32 + 128);
+        assert_eq!(v["fields_names"], "com_height,pitch,lift_off_percentage");
+        assert_eq!(v["mode_request_name"], "Balance");
+        op.fields = u32::MAX;
+        let all = check(&op);
+        let names = all["fields_names"].as_str().unwrap();
+        assert!(
+            names.starts_with("vx,vy,yaw_rate,com_height,roll,pitch,yaw,lift_off_percentage,")
+                && names.ends_with("unknown 0xffffff00"),
+            "{names}"
+        );
+
+        let mut cs = ControllerStatus::default();
+        cs.setpoint_rpy = [0.0, 0.1, -0.2];
+        cs.setpoint_velocity = [0.3, 0.0, 0.1];
+        cs.setpoint_com_height = 0.8;
+        cs.setpoint_lift_off = 1.0;
+        cs.com_position = [0.01, 0.0, 0.82];
+        cs.com_target = [0.0, 0.0, 0.8];
+        cs.wbc_solve_time_ns = 450_000;
+        cs.wbc_solve_time_max_ns = 1_200_000;
+        cs.wbc_solves = 1234;
+        cs.wbc_fallbacks = 2;
+        cs.wbc_deadline_misses = 1;
+        cs.wbc_iterations = 11;
+        cs.clamped = SetpointField::Vx.bit() | SetpointField::Pitch.bit();
+        cs.refused_request = ModeRequest::Run.as_u8();
+        cs.wbc_fallback_active = 1;
+        let v = check(&cs);
+        assert_eq!(v["setpoint_rpy"], serde_json::json!([0.0, 0.1, -0.2]));
+        assert_eq!(v["setpoint_velocity"][0], 0.3);
+        assert_eq!(v["setpoint_com_height"], 0.8);
+        assert_eq!(v["com_position"][2], 0.82);
+        assert_eq!(v["com_target"][2], 0.8);
+        assert_eq!(v["wbc_solve_time_ns"], 450_000);
+        assert_eq!(v["wbc_solve_time_max_ns"], 1_200_000);
+        assert_eq!(v["wbc_solves"], 1234);
+        assert_eq!(v["wbc_fallbacks"], 2);
+        assert_eq!(v["wbc_deadline_misses"], 1);
+        assert_eq!(v["wbc_iterations"], 11);
+        assert_eq!(v["clamped"], 1 + 32);
+        assert_eq!(v["clamped_names"], "vx,pitch");
+        assert_eq!(v["refused_request_name"], "Run");
+        assert_eq!(v["wbc_fallback_active"], 1);
+        cs.refused_request = 0;
+        cs.clamped = 0;
+        let v = check(&cs);
+        assert_eq!(v["refused_request_name"], "None");
+        assert_eq!(v["clamped_names"], "");
     }
 
     #[test]
