@@ -13,7 +13,9 @@ use artemis_log::read::LogFile;
 use artemis_model::nalgebra::Vector3;
 use artemis_model::spatial::quat_xyzw_to_matrix;
 use artemis_model::{Data, Model, center_of_mass, frames_forward_kinematics};
-use artemis_msgs::{ControllerStatus, JointState, N_JOINTS, OperatorCommand, SimGroundTruth};
+use artemis_msgs::{
+    ControllerStatus, JointState, N_JOINTS, OperatorCommand, SetpointField, SimGroundTruth,
+};
 use serde_json::Value;
 use std::collections::HashMap;
 
@@ -123,15 +125,27 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
     } else {
         BaseSource::None
     };
-    let mut ops: Vec<(u64, [f64; 3])> = log
+    let mut ops: Vec<(u64, Value)> = log
         .json(artemis_log::encode::topic::<OperatorCommand>())
         .into_iter()
-        .map(|(t, v)| {
-            let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-            (t, [f("vx"), f("vy"), f("yaw_rate")])
-        })
         .collect();
     ops.sort_by_key(|o| o.0);
+    // A command sets only the fields in its `fields` mask; the others keep their value (zero
+    // before they are first set). Logs from before the mask existed set every field.
+    let mut held = [0.0; 3];
+    let ops: Vec<(u64, [f64; 3])> = ops
+        .into_iter()
+        .map(|(t, v)| {
+            let mask = v["fields"].as_u64().unwrap_or(u64::MAX);
+            let fields = [SetpointField::Vx, SetpointField::Vy, SetpointField::YawRate];
+            for (h, f) in held.iter_mut().zip(fields) {
+                if mask & f.bit() as u64 != 0 {
+                    *h = v[f.name()].as_f64().unwrap_or(f64::NAN);
+                }
+            }
+            (t, held)
+        })
+        .collect();
     let mut next_op = 0;
     let mut command = None;
     let (mut base, mut contact) = (None, None);

@@ -5,7 +5,9 @@
 use artemis_log::read::read_file;
 use artemis_log::{LogWriter, WriterOptions};
 use artemis_log_analysis::{BaseSource, Options, analyze, extract};
-use artemis_msgs::{ControllerStatus, JointState, N_JOINTS, OperatorCommand, SimGroundTruth};
+use artemis_msgs::{
+    ControllerStatus, JointState, N_JOINTS, OperatorCommand, SetpointField, SimGroundTruth,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -63,7 +65,7 @@ fn write(path: &Path, s: &Synth) {
             let mut o = OperatorCommand::default();
             o.header.seq = k / 100 + 1;
             o.header.stamp_ns = stamp;
-            o.vx = 0.5;
+            o.set(SetpointField::Vx, 0.5);
             w.operator_command(&o).unwrap();
         }
     }
@@ -194,4 +196,47 @@ fn constant_velocity_with_known_power_gives_the_known_cot_and_froude() {
             bytes.len()
         );
     }
+}
+
+#[test]
+fn a_command_updates_only_the_velocity_fields_its_mask_sets() {
+    let p = tmp("mask.mcap");
+    let mut w = LogWriter::create(&p, &WriterOptions::default(), None, 0, BTreeMap::new()).unwrap();
+    // (tick, fields set, values as in the message, including ones whose bit is clear)
+    let ops: [(u64, &[SetpointField], [f64; 3]); 3] = [
+        (100, &[SetpointField::Vx], [0.5, 9.0, 9.0]),
+        (
+            200,
+            &[SetpointField::YawRate, SetpointField::ComHeight],
+            [9.0, 9.0, 0.2],
+        ),
+        (300, &[SetpointField::Vy], [9.0, -0.1, 9.0]),
+    ];
+    for k in 1..=400u64 {
+        let stamp = 1_000_000_000 + k * 1_000_000;
+        if let Some((_, set, vals)) = ops.iter().find(|o| o.0 == k) {
+            let mut o = OperatorCommand::default();
+            o.header.seq = k;
+            o.header.stamp_ns = stamp;
+            (o.vx, o.vy, o.yaw_rate) = (vals[0], vals[1], vals[2]);
+            for f in set.iter() {
+                let v = o.value(*f);
+                o.set(*f, v);
+            }
+            w.operator_command(&o).unwrap();
+        }
+        let mut j = JointState::default();
+        j.header.seq = k;
+        j.header.stamp_ns = stamp;
+        j.robot_time_ns = k * 1_000_000;
+        w.joint_state(&j).unwrap();
+    }
+    let sum = w.summary();
+    w.finish(&sum).unwrap();
+    let run = extract(&read_file(&p).unwrap()).unwrap();
+    let at = |k: usize| run.ticks[k - 1].command;
+    assert_eq!(at(50), None);
+    assert_eq!(at(150), Some([0.5, 0.0, 0.0]));
+    assert_eq!(at(250), Some([0.5, 0.0, 0.2]));
+    assert_eq!(at(350), Some([0.5, -0.1, 0.2]));
 }
