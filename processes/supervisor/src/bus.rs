@@ -1,12 +1,13 @@
 //! The iceoryx2 [`Link`]: subscribes to safety status (and to the data services used for
-//! readiness), publishes operator re-arms, and removes dead nodes' resources.
+//! readiness), publishes the operator commands, and removes dead nodes' resources.
 
 use crate::link::Link;
 use crate::protocol::{RobotInfo, SafetyInfo, TripInfo};
+use crate::setpoint;
 use artemis_bus::{Bus, BusConfig, Publisher, Subscriber};
 use artemis_msgs::{
-    ControllerStatus, ImuSample, JOINT_NAMES, JointCommand, JointState, Message, ModeRequest,
-    NO_JOINT, OperatorCommand, SafetyState, SafetyStatus,
+    ControllerStatus, ImuSample, JOINT_NAMES, JointCommand, JointState, Message, NO_JOINT,
+    OperatorCommand, SafetyState, SafetyStatus,
 };
 use artemis_safety::Rule;
 use std::time::{Duration, Instant};
@@ -77,18 +78,6 @@ impl BusLink {
             last_trip: None,
         })
     }
-
-    fn operator_command(&mut self, rearm: bool, mode: ModeRequest) -> Result<(), String> {
-        let mut m = OperatorCommand {
-            rearm: rearm as u8,
-            ..Default::default()
-        };
-        m.set_mode_request(mode);
-        self.operator
-            .publish(&m)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    }
 }
 
 fn state_name(s: &SafetyStatus) -> &'static str {
@@ -157,21 +146,21 @@ impl Link for BusLink {
                 .last_new
                 .is_some_and(|t| t.elapsed() < Duration::from_millis(500)),
             joint_state_tick: self.joint_state.last.as_ref().map(|j| j.header.seq),
+            setpoint: c.map(setpoint::in_force),
+            wbc: c.map(setpoint::wbc),
         })
     }
 
-    fn send_rearm(&mut self, mode: &str) -> Result<(), String> {
-        let m = match mode {
-            "stand" => ModeRequest::Stand,
-            "passive" => ModeRequest::Passive,
-            "none" => ModeRequest::None,
-            other => return Err(format!("unknown mode {other:?} (stand, passive or none)")),
-        };
-        self.operator_command(true, m)
+    fn enabled(&self) -> bool {
+        true
     }
 
-    fn send_neutral(&mut self) {
-        let _ = self.operator_command(false, ModeRequest::None);
+    fn send_operator(&mut self, m: &OperatorCommand) -> Result<u64, String> {
+        self.operator.publish(m).map_err(|e| e.to_string())
+    }
+
+    fn controller_status(&self) -> Option<(ControllerStatus, Instant)> {
+        Some((self.controller.last?, self.controller.last_new?))
     }
 
     fn cleanup_dead_nodes(&mut self) -> Option<String> {

@@ -1,7 +1,10 @@
-//! `artemis status|kill|restart|rearm|down`: one request to the daemon, printed for humans or as JSON.
+//! `artemis status|kill|restart|rearm|command|down`: one request to the daemon, printed for humans
+//! or as JSON.
 
 use crate::daemon::socket_path;
-use crate::protocol::{Request, Response, Status};
+use crate::protocol::{CommandReport, Request, Response, Setpoint, SetpointInForce, Status};
+use crate::setpoint::get;
+use artemis_msgs::SetpointField;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
 use std::path::Path;
@@ -64,6 +67,38 @@ pub fn format_status(s: &Status) -> String {
                 .map(|t| t.to_string())
                 .unwrap_or_else(|| "-".into())
         );
+        if let Some(sp) = &r.setpoint {
+            out += &format!("  set-point in force: {}\n", format_in_force(sp));
+        }
+        if let Some(w) = &r.wbc {
+            out += &format!(
+                "  wbc: {} solves, {} fallbacks{}, {} deadline misses, last solve {:.3} ms ({} iterations), max {:.3} ms\n",
+                w.solves,
+                w.fallbacks,
+                if w.fallback_active {
+                    " (fallback active)"
+                } else {
+                    ""
+                },
+                w.deadline_misses,
+                w.solve_time_ns as f64 * 1e-6,
+                w.iterations,
+                w.solve_time_max_ns as f64 * 1e-6
+            );
+        }
+    }
+    if let Some(o) = &s.operator {
+        out += &format!(
+            "operator set-point (published at {} Hz, {} samples, seq {}): {}{}\n",
+            o.rate_hz,
+            o.published,
+            o.seq,
+            format_setpoint(&o.setpoint),
+            o.error
+                .as_deref()
+                .map(|e| format!(" — not publishing: {e}"))
+                .unwrap_or_default()
+        );
     }
     match &s.safety {
         None => out += "safety: no bus link in this profile\n",
@@ -98,6 +133,68 @@ pub fn format_status(s: &Status) -> String {
                 );
             }
         }
+    }
+    out
+}
+
+/// `mode balance, com_height 0.85, pitch 0.1`, or `nothing set`.
+pub fn format_setpoint(sp: &Setpoint) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    if let Some(m) = &sp.mode {
+        parts.push(format!("mode {m}"));
+    }
+    for f in SetpointField::ALL {
+        if let Some(v) = get(sp, f) {
+            parts.push(format!("{} {v}", f.name()));
+        }
+    }
+    if parts.is_empty() {
+        "nothing set".into()
+    } else {
+        parts.join(", ")
+    }
+}
+
+/// The controller's set-point in force, clamped fields and a refused mode.
+pub fn format_in_force(sp: &SetpointInForce) -> String {
+    let mut out = format!(
+        "vx {} m/s, vy {} m/s, yaw_rate {} rad/s, roll {} rad, pitch {} rad, yaw {} rad, com_height {} m, lift_off_percentage {}",
+        sp.velocity[0],
+        sp.velocity[1],
+        sp.velocity[2],
+        sp.rpy[0],
+        sp.rpy[1],
+        sp.rpy[2],
+        sp.com_height,
+        sp.lift_off_percentage
+    );
+    if !sp.clamped.is_empty() {
+        out += &format!("; clamped: {}", sp.clamped.join(", "));
+    }
+    if let Some(m) = &sp.refused_request {
+        out += &format!("; refused mode {m}");
+    }
+    out
+}
+
+/// What `artemis command` prints after the daemon's one-line message.
+pub fn format_command_report(r: &CommandReport) -> String {
+    let mut out = String::new();
+    if let (Some(state), Some(sp)) = (&r.state, &r.in_force) {
+        out += &format!("controller state: {state}\n");
+        out += &format!("set-point in force: {}\n", format_in_force(sp));
+    }
+    for c in &r.clamped {
+        out += &format!(
+            "clamped {}: requested {}, applied {}\n",
+            c.field, c.requested, c.applied
+        );
+    }
+    if let Some(m) = &r.refused_mode {
+        out += &format!("controller refused mode {m}\n");
+    }
+    if !r.pending.is_empty() {
+        out += &format!("not in force: {}\n", r.pending.join(", "));
     }
     out
 }

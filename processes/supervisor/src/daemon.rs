@@ -11,7 +11,11 @@
 use crate::link::Link;
 use crate::policy::{Decision, ExitKind, RestartHistory};
 use crate::profile::{ProcessSpec, Profile, Readiness};
-use crate::protocol::{ProcessStatus, Request, Response, Status};
+use crate::protocol::{
+    CommandOutcome, CommandReport, ProcessStatus, Request, Response, Setpoint, Status,
+};
+use crate::setpoint::{self, OperatorSetpoint};
+use artemis_msgs::ModeRequest;
 use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
 use std::fs::{File, OpenOptions};
@@ -113,8 +117,23 @@ enum Wait {
     Ready(usize),
     /// Answer once safety reports OK after the re-arm (or time out).
     Rearm { heartbeat_at_send: u64 },
+    /// Answer once a controller status computed after the command was sent shows it in force
+    /// (or refused), or at the deadline.
+    Command(Box<CommandWait>),
     /// Answer once everything is down.
     Down,
+}
+
+struct CommandWait {
+    /// What this command set.
+    setpoint: Setpoint,
+    /// When it was published.
+    sent_at: Instant,
+    /// Statuses from before tick `baseline + SETTLE_TICKS` are not judged (None: the first
+    /// status that arrives after sending sets it).
+    baseline: Option<u64>,
+    /// The latest judgement of a settled status.
+    last: Option<CommandReport>,
 }
 
 struct Pending {
@@ -137,6 +156,9 @@ pub struct Daemon {
     pending: Vec<Pending>,
     last_print: Instant,
     last_printed: String,
+    /// The operator set-point published at 10 Hz.
+    operator: OperatorSetpoint,
+    next_operator_at: Instant,
 }
 
 fn now_s(since: Instant) -> f64 {
@@ -231,6 +253,8 @@ impl Daemon {
             pending: Vec::new(),
             last_print: now,
             last_printed: String::new(),
+            operator: OperatorSetpoint::default(),
+            next_operator_at: now,
         })
     }
 
@@ -270,6 +294,9 @@ impl Daemon {
                 self.shutting_down = true;
             }
             self.link.poll();
+            if self.link.enabled() && now >= self.next_operator_at {
+                let _ = self.publish_operator(false, now);
+            }
             self.reap(now);
             self.escalate_stops(now);
             self.check_readiness(now);
@@ -298,6 +325,7 @@ impl Daemon {
             ok: true,
             message: "all processes stopped".into(),
             status: Some(status),
+            command: None,
         };
         for p in std::mem::take(&mut self.pending) {
             respond(p.stream, &done);
@@ -305,6 +333,28 @@ impl Daemon {
         let _ = std::fs::remove_file(&self.socket_path);
         self.say("down");
         result
+    }
+
+    /// Publishes the operator set-point (with `rearm`) and restarts the 10 Hz period.
+    fn publish_operator(&mut self, rearm: bool, now: Instant) -> Result<(), String> {
+        self.next_operator_at = now + setpoint::PERIOD;
+        match self.link.send_operator(&self.operator.message(rearm)) {
+            Ok(seq) => {
+                self.operator.published += 1;
+                self.operator.seq = seq;
+                if self.operator.error.take().is_some() {
+                    self.say("operator command published again");
+                }
+                Ok(())
+            }
+            Err(e) => {
+                if self.operator.error.as_deref() != Some(e.as_str()) {
+                    self.say(&format!("cannot publish the operator command: {e}"));
+                    self.operator.error = Some(e.clone());
+                }
+                Err(e)
+            }
+        }
     }
 
     fn spawn(&mut self, i: usize, now: Instant) -> Result<(), String> {
@@ -614,6 +664,7 @@ impl Daemon {
                 .collect(),
             safety: self.link.safety(),
             robot: self.link.robot(),
+            operator: self.link.enabled().then(|| self.operator.info()),
         }
     }
 
@@ -648,6 +699,7 @@ impl Daemon {
             ok: false,
             message,
             status: Some(self.status()),
+            command: None,
         }
     }
 
@@ -656,6 +708,7 @@ impl Daemon {
             ok: true,
             message,
             status: Some(self.status()),
+            command: None,
         }
     }
 
@@ -711,7 +764,24 @@ impl Daemon {
             },
             Request::Rearm { mode } => {
                 let hb = self.link.safety().map(|s| s.heartbeat).unwrap_or(0);
-                match self.link.send_rearm(&mode) {
+                let level = match mode.as_str() {
+                    "stand" => Some(ModeRequest::Stand),
+                    "passive" => Some(ModeRequest::Passive),
+                    "none" => None,
+                    other => {
+                        let e = format!("unknown mode {other:?} (stand, passive or none)");
+                        return respond(stream, &self.error(e));
+                    }
+                };
+                if !self.link.enabled() {
+                    return respond(stream, &self.error(crate::link::DISABLED.into()));
+                }
+                // The re-arm's mode request becomes the operator's mode level; `none` keeps it.
+                if let Some(m) = level {
+                    self.operator.set_mode(m);
+                }
+                // One sample carries rearm = 1; the 10 Hz samples after it carry 0.
+                match self.publish_operator(true, now) {
                     Ok(()) => {
                         self.say(&format!("operator re-arm sent (mode request {mode})"));
                         self.pending.push(Pending {
@@ -725,7 +795,98 @@ impl Daemon {
                     Err(e) => respond(stream, &self.error(e)),
                 }
             }
+            Request::Command { setpoint } => self.command(stream, setpoint, now),
         }
+    }
+
+    /// `artemis command`: update the set-point, publish it at once, then wait for the controller.
+    fn command(&mut self, stream: UnixStream, sp: Setpoint, now: Instant) {
+        let mode = match setpoint::validate(&sp) {
+            Ok(m) => m,
+            Err(e) => return respond(stream, &self.error(format!("bad command: {e}"))),
+        };
+        if !self.link.enabled() {
+            return respond(stream, &self.error(crate::link::DISABLED.into()));
+        }
+        self.operator.apply(&sp, mode);
+        if let Err(e) = self.publish_operator(false, now) {
+            let e = format!("cannot publish the operator command: {e}");
+            return respond(stream, &self.error(e));
+        }
+        self.say(&format!(
+            "operator command: {}",
+            serde_json::to_string(&sp).unwrap_or_default()
+        ));
+        self.pending.push(Pending {
+            stream,
+            wait: Wait::Command(Box::new(CommandWait {
+                setpoint: sp,
+                sent_at: now,
+                baseline: self.link.controller_status().map(|(s, _)| s.tick),
+                last: None,
+            })),
+            deadline: now + Duration::from_millis(1500),
+        });
+    }
+
+    /// One step of a [`Wait::Command`]: the answer, once there is one.
+    fn command_progress(&self, w: &mut CommandWait, timed_out: bool) -> Option<Response> {
+        let CommandWait {
+            setpoint: sp,
+            sent_at,
+            baseline,
+            last,
+        } = w;
+        let sent_at = *sent_at;
+        if let Some((s, at)) = self.link.controller_status()
+            && at > sent_at
+        {
+            let b = *baseline.get_or_insert(s.tick);
+            if s.tick < b {
+                // The tick counter went back (the sim or hardware restarted): count from here.
+                *baseline = Some(s.tick);
+            } else if s.tick >= b + setpoint::SETTLE_TICKS {
+                *last = Some(setpoint::judge(sp, &s));
+            }
+        }
+        let decided = last
+            .as_ref()
+            .is_some_and(|r| r.outcome != CommandOutcome::Unconfirmed);
+        if !decided && !timed_out {
+            return None;
+        }
+        let report = last.clone().unwrap_or_else(|| setpoint::no_answer(sp));
+        let state = report.state.clone().unwrap_or_default();
+        let message = match report.outcome {
+            CommandOutcome::Accepted if report.clamped.is_empty() => {
+                format!("controller took the command up (state {state})")
+            }
+            CommandOutcome::Accepted => format!(
+                "controller took the command up with clamped fields: {} (state {state})",
+                report
+                    .clamped
+                    .iter()
+                    .map(|c| c.field.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            CommandOutcome::Refused => format!(
+                "controller refused mode {} (state {state})",
+                report.refused_mode.as_deref().unwrap_or("?")
+            ),
+            CommandOutcome::Unconfirmed => format!(
+                "controller did not take the command up within 1.5 s: not in force: {} (state {state})",
+                report.pending.join(", ")
+            ),
+            CommandOutcome::NoAnswer => "no controller status on the bus within 1.5 s (is the controller running?); the set-point is published anyway".into(),
+        };
+        self.say(&format!("operator command: {message}"));
+        Some(Response {
+            ok: report.outcome == CommandOutcome::Accepted,
+            message,
+            status: Some(self.status()),
+            command: Some(report),
+        })
     }
 
     /// Sends a signal. `Ok(Some(i))` if the caller should wait for the exit.
@@ -779,11 +940,12 @@ impl Daemon {
 
     fn serve_pending(&mut self, now: Instant) {
         let pending = std::mem::take(&mut self.pending);
-        for p in pending {
-            let done = match p.wait {
+        for mut p in pending {
+            let timed_out = now >= p.deadline;
+            let done = match &mut p.wait {
                 Wait::Down => None,
                 Wait::Exit(i) => {
-                    let q = &self.procs[i];
+                    let q = &self.procs[*i];
                     if q.child.is_none() {
                         Some(self.ok(format!(
                             "{} stopped: {}",
@@ -797,7 +959,7 @@ impl Daemon {
                     }
                 }
                 Wait::Ready(i) => {
-                    let q = &self.procs[i];
+                    let q = &self.procs[*i];
                     match q.state {
                         PState::Running if !q.restart_requested => Some(self.ok(format!(
                             "{} restarted (pid {})",
@@ -823,7 +985,7 @@ impl Daemon {
                 }
                 Wait::Rearm { heartbeat_at_send } => {
                     let s = self.link.safety();
-                    let fresh = s.as_ref().filter(|s| s.heartbeat > heartbeat_at_send + 2);
+                    let fresh = s.as_ref().filter(|s| s.heartbeat > *heartbeat_at_send + 2);
                     match fresh {
                         Some(s) if s.state == "OK" => Some(self.ok("re-armed: safety OK".into())),
                         _ if now >= p.deadline => Some(self.error(match s {
@@ -841,16 +1003,10 @@ impl Daemon {
                         _ => None,
                     }
                 }
+                Wait::Command(w) => self.command_progress(w, timed_out),
             };
             match done {
-                Some(resp) => {
-                    if matches!(p.wait, Wait::Rearm { .. }) {
-                        // Leave a neutral sample in the history, so that a controller started
-                        // later never sees a stale re-arm.
-                        self.link.send_neutral();
-                    }
-                    respond(p.stream, &resp)
-                }
+                Some(resp) => respond(p.stream, &resp),
                 None => self.pending.push(p),
             }
         }
@@ -886,6 +1042,21 @@ pub fn status_line(s: &Status) -> String {
         out += &format!("| controller {}", r.controller_state);
         if !r.controller_alive {
             out += " (silent)";
+        }
+        if let Some(sp) = &r.setpoint {
+            if !sp.clamped.is_empty() {
+                out += &format!(" clamped {}", sp.clamped.join(","));
+            }
+            if let Some(m) = &sp.refused_request {
+                out += &format!(" refused {m}");
+            }
+        }
+        out += " ";
+    }
+    if let Some(o) = &s.operator {
+        out += &format!("| operator {}", crate::client::format_setpoint(&o.setpoint));
+        if o.error.is_some() {
+            out += " (not publishing)";
         }
         out += " ";
     }

@@ -9,3 +9,4 @@ pub mod link;
 pub mod policy;
 pub mod profile;
 pub mod protocol;
+pub mod setpoint;

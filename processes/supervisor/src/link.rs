@@ -3,6 +3,11 @@
 //! management can be tested (and used with `[bus] enabled = false`) without iceoryx2.
 
 use crate::protocol::SafetyInfo;
+use artemis_msgs::{ControllerStatus, OperatorCommand};
+use std::time::Instant;
+
+/// Why a link without the bus cannot publish.
+pub const DISABLED: &str = "the bus link is disabled in this profile ([bus] enabled = false)";
 
 /// What the daemon needs from the bus.
 pub trait Link {
@@ -16,19 +21,24 @@ pub trait Link {
     fn robot(&self) -> Option<crate::protocol::RobotInfo> {
         None
     }
-    /// Publishes an operator command with `rearm = 1` and the given mode request.
-    fn send_rearm(&mut self, _mode: &str) -> Result<(), String> {
-        Err("the bus link is disabled in this profile ([bus] enabled = false)".into())
+    /// Whether this link publishes operator commands (false: `[bus] enabled = false`).
+    fn enabled(&self) -> bool {
+        false
     }
-    /// Publishes a neutral operator command (`rearm = 0`, no mode request), so that a process
-    /// that (re)connects later does not find a re-arm in the service's history.
-    fn send_neutral(&mut self) {}
+    /// Publishes an operator command (the publisher stamps the header); returns its `seq`.
+    fn send_operator(&mut self, _m: &OperatorCommand) -> Result<u64, String> {
+        Err(DISABLED.into())
+    }
+    /// The latest controller status and when it arrived, if any arrived since the link opened.
+    fn controller_status(&self) -> Option<(ControllerStatus, Instant)> {
+        None
+    }
     /// Removes the iceoryx2 resources of dead nodes; returns a short report if anything was done.
     fn cleanup_dead_nodes(&mut self) -> Option<String> {
         None
     }
     /// Whether a new sample arrived on `service` after `since` (readiness of its publisher).
-    fn service_ready(&mut self, _service: &str, _since: std::time::Instant) -> bool {
+    fn service_ready(&mut self, _service: &str, _since: Instant) -> bool {
         false
     }
 }

@@ -1,10 +1,11 @@
 //! `artemis`: start, watch, kill, restart and stop the ARTEMIS process set.
 
-use artemis_supervisor::client::{format_status, request};
+use artemis_supervisor::client::{format_command_report, format_status, request};
 use artemis_supervisor::daemon::{Daemon, DaemonOptions};
 use artemis_supervisor::link::{Link, NoLink};
 use artemis_supervisor::profile::Profile;
-use artemis_supervisor::protocol::Request;
+use artemis_supervisor::protocol::{CommandOutcome, Request, Setpoint};
+use artemis_supervisor::setpoint::{COMMAND_USAGE, CommandLine, parse_command_args};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -22,6 +23,10 @@ commands:
   rearm [--mode stand|passive|none]
                          operator re-arm: clears a latched HALT_DAMPING if its cause is gone,
                          and requests a controller mode (default stand)
+  command [--mode passive|stand|balance|walk|run] [--vx M/S] [--vy M/S] [--yaw-rate RAD/S]
+          [--height M] [--roll RAD] [--pitch RAD] [--yaw RAD] [--lift-off FRACTION] [--json]
+                         set operator set-point fields and the requested mode (published at
+                         10 Hz); prints what the controller has in force (`command --help`)
   down                   stop every process (reverse start order) and the supervisor
 environment: ARTEMIS_RUN_DIR (default $XDG_RUNTIME_DIR/artemis or /tmp/artemis-$USER)";
 
@@ -71,6 +76,19 @@ fn main() -> ExitCode {
         return usage_error("missing command");
     }
     let cmd = args.remove(0);
+    if cmd == "command" {
+        return match parse_command_args(&args) {
+            Ok(CommandLine::Help) => {
+                println!("{COMMAND_USAGE}");
+                ExitCode::SUCCESS
+            }
+            Ok(CommandLine::Send { setpoint, json }) => command(&run_dir, setpoint, json),
+            Err(e) => {
+                eprintln!("artemis: {e}\n{COMMAND_USAGE}");
+                ExitCode::from(2)
+            }
+        };
+    }
     let mut flags = Flags::new(args);
     let req = match cmd.as_str() {
         "up" => {
@@ -145,6 +163,39 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
+    }
+}
+
+/// `artemis command`: exit 0 accepted (also when clamped), 3 mode refused, 1 otherwise.
+fn command(run_dir: &std::path::Path, setpoint: Setpoint, json: bool) -> ExitCode {
+    let resp = match request(
+        run_dir,
+        &Request::Command { setpoint },
+        Duration::from_secs(10),
+    ) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("artemis: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let Some(report) = &resp.command else {
+        eprintln!("artemis: {}", resp.message);
+        return ExitCode::FAILURE;
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(report).unwrap_or_default()
+        );
+    } else {
+        println!("{}", resp.message);
+        print!("{}", format_command_report(report));
+    }
+    match report.outcome {
+        CommandOutcome::Accepted => ExitCode::SUCCESS,
+        CommandOutcome::Refused => ExitCode::from(3),
+        CommandOutcome::Unconfirmed | CommandOutcome::NoAnswer => ExitCode::FAILURE,
     }
 }
 
