@@ -167,6 +167,12 @@ fn the_controller_process_stands_the_robot_on_the_emulated_chains() {
         .replace(
             "estimation = \"estimation.toml\"",
             &format!("estimation = \"{}/config/estimation.toml\"", common::ROOT),
+        )
+        // No balancing on unloaded rotors: the robot's feet are not on a floor.
+        .replace("auto = true", "auto = false")
+        .replace(
+            "wbc = \"wbc.toml\"",
+            &format!("wbc = \"{}/config/wbc.toml\"", common::ROOT),
         );
     std::fs::write(&ctl_cfg, text).unwrap();
     rig.spawn(

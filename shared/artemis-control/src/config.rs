@@ -62,6 +62,58 @@ struct StandFile {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+struct BalanceFile {
+    auto: bool,
+    settle_time: f64,
+    handover_time: f64,
+    wbc: String,
+    integrator_leak: f64,
+    max_tracking_error: f64,
+    height_rate: f64,
+    angle_rate: f64,
+    #[serde(default)]
+    com_offset: [f64; 2],
+    gains: BTreeMap<String, Gains>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WbcFile {
+    solver: artemis_wbc::SolverSettings,
+    balance: artemis_wbc::WbcParams,
+}
+
+/// BALANCE parameters (`[balance]` in `config/controller.toml`, WBC weights in `wbc.toml`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BalanceConfig {
+    /// Hand over from STAND to BALANCE on its own once STAND has settled.
+    pub auto: bool,
+    /// Time STAND holds its posture after the ramp before BALANCE may start [s].
+    pub settle_time: f64,
+    /// Duration of the STAND → BALANCE blend of torques, gains and references [s].
+    pub handover_time: f64,
+    /// Rate at which the joint references leak toward the measurement [1/s].
+    pub integrator_leak: f64,
+    /// Largest distance of a joint reference from the measured joint [rad].
+    pub max_tracking_error: f64,
+    /// Rate limit of CoM height set-point changes [m/s].
+    pub height_rate: f64,
+    /// Rate limit of body orientation set-point changes [rad/s].
+    pub angle_rate: f64,
+    /// CoM target offset from the support centre, world x and y [m].
+    pub com_offset: [f64; 2],
+    /// Joint PD gains in BALANCE, canonical order.
+    pub kp: [f64; N_JOINTS],
+    /// See `kp`.
+    pub kd: [f64; N_JOINTS],
+    /// WBC weights and gains of the Balancing column (Tables 4.2, 4.3).
+    pub wbc: artemis_wbc::WbcParams,
+    /// Solver settings.
+    pub solver: artemis_wbc::SolverSettings,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct File {
     urdf: String,
     actuators: String,
@@ -71,6 +123,8 @@ struct File {
     #[serde(default)]
     estimation: Option<String>,
     stand: StandFile,
+    balance: BalanceFile,
+    operator: crate::operator::SetpointLimits,
 }
 
 /// What PASSIVE commands.
@@ -114,6 +168,12 @@ pub struct ControllerConfig {
     pub estimation: Option<artemis_estimation::EstimationConfig>,
     /// The `estimation` key as written.
     pub estimation_file: Option<String>,
+    /// BALANCE parameters.
+    pub balance: BalanceConfig,
+    /// Limits of the operator set-point.
+    pub operator: crate::operator::SetpointLimits,
+    /// The `balance.wbc` key as written (relative to the controller file).
+    pub balance_wbc_file: String,
 }
 
 impl ControllerConfig {
@@ -125,9 +185,37 @@ impl ControllerConfig {
             path: p.clone(),
             message: e.to_string(),
         })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
         let mut c = Self::parse(&text, &p)?;
+        let wbc_path = dir.join(&c.balance_wbc_file);
+        let wp = wbc_path.display().to_string();
+        let wtext = std::fs::read_to_string(&wbc_path).map_err(|e| ConfigError::Io {
+            path: wp.clone(),
+            message: e.to_string(),
+        })?;
+        let w: WbcFile = toml::from_str(&wtext).map_err(|e| ConfigError::Parse {
+            path: wp.clone(),
+            message: e.to_string(),
+        })?;
+        w.balance.validate().map_err(|m| ConfigError::Invalid {
+            path: wp.clone(),
+            key: "balance".into(),
+            message: m,
+        })?;
+        if !(w.solver.max_iter > 0
+            && w.solver.time_limit.is_finite()
+            && w.solver.time_limit >= 0.0
+            && w.solver.tolerance > 0.0)
+        {
+            return Err(ConfigError::Invalid {
+                path: wp,
+                key: "solver".into(),
+                message: "max_iter > 0, time_limit >= 0 and tolerance > 0 are required".into(),
+            });
+        }
+        c.balance.wbc = w.balance;
+        c.balance.solver = w.solver;
         if let Some(rel) = &c.estimation_file {
-            let dir = path.parent().unwrap_or(Path::new("."));
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
                 ConfigError::Invalid {
                     path: p.clone(),
@@ -173,37 +261,28 @@ impl ControllerConfig {
             }
             stand_posture[i] = *v;
         }
-        let mut kp = [f64::NAN; N_JOINTS];
-        let mut kd = [f64::NAN; N_JOINTS];
-        // Gains by joint name or by group: a key is a joint name or a suffix shared by joints
-        // ("hip_pitch" covers both legs); the most specific key wins.
-        for (key, g) in &f.stand.gains {
-            if !(g.kp >= 0.0 && g.kd >= 0.0 && g.kp.is_finite() && g.kd.is_finite()) {
-                return Err(invalid(
-                    format!("stand.gains.{key}"),
-                    "kp and kd must be finite and >= 0".into(),
-                ));
-            }
-            let matches: Vec<usize> = (0..N_JOINTS)
-                .filter(|&i| JOINT_NAMES[i] == key || JOINT_NAMES[i].ends_with(&format!("_{key}")))
-                .collect();
-            if matches.is_empty() {
-                return Err(invalid(
-                    format!("stand.gains.{key}"),
-                    "matches no joint".into(),
-                ));
-            }
-            for i in matches {
-                if JOINT_NAMES[i] == key || kp[i].is_nan() {
-                    kp[i] = g.kp;
-                    kd[i] = g.kd;
-                }
+        let (kp, kd) = parse_gains(&f.stand.gains, "stand.gains", &invalid)?;
+        let (bkp, bkd) = parse_gains(&f.balance.gains, "balance.gains", &invalid)?;
+        f.operator
+            .validate()
+            .map_err(|m| invalid("operator".into(), m))?;
+        let b = &f.balance;
+        for (key, v) in [
+            ("balance.settle_time", b.settle_time),
+            ("balance.handover_time", b.handover_time),
+            ("balance.integrator_leak", b.integrator_leak),
+            ("balance.max_tracking_error", b.max_tracking_error),
+            ("balance.height_rate", b.height_rate),
+            ("balance.angle_rate", b.angle_rate),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(invalid(key.into(), format!("{v} must be > 0")));
             }
         }
-        if let Some(i) = (0..N_JOINTS).find(|&i| kp[i].is_nan()) {
+        if !b.com_offset.iter().all(|x| x.is_finite() && x.abs() < 0.1) {
             return Err(invalid(
-                "stand.gains".into(),
-                format!("no gains for joint `{}`", JOINT_NAMES[i]),
+                "balance.com_offset".into(),
+                "must be finite and within 0.1 m".into(),
             ));
         }
         for (key, v) in [
@@ -229,6 +308,125 @@ impl ControllerConfig {
             kd,
             estimation: None,
             estimation_file: f.estimation,
+            balance_wbc_file: f.balance.wbc.clone(),
+            balance: BalanceConfig {
+                auto: f.balance.auto,
+                settle_time: f.balance.settle_time,
+                handover_time: f.balance.handover_time,
+                integrator_leak: f.balance.integrator_leak,
+                max_tracking_error: f.balance.max_tracking_error,
+                height_rate: f.balance.height_rate,
+                angle_rate: f.balance.angle_rate,
+                com_offset: f.balance.com_offset,
+                kp: bkp,
+                kd: bkd,
+                wbc: artemis_wbc::WbcParams::balancing(),
+                solver: artemis_wbc::SolverSettings::default(),
+            },
+            operator: f.operator,
         })
+    }
+}
+
+type Invalid<'a> = dyn Fn(String, String) -> ConfigError + 'a;
+
+/// Joint PD gains by joint name or by group: a key is a joint name or a suffix shared by
+/// joints ("hip_pitch" covers both legs); a joint's own name wins over a group.
+fn parse_gains(
+    gains: &BTreeMap<String, Gains>,
+    section: &str,
+    invalid: &Invalid,
+) -> Result<([f64; N_JOINTS], [f64; N_JOINTS]), ConfigError> {
+    let mut kp = [f64::NAN; N_JOINTS];
+    let mut kd = [f64::NAN; N_JOINTS];
+    for (key, g) in gains {
+        if !(g.kp >= 0.0 && g.kd >= 0.0 && g.kp.is_finite() && g.kd.is_finite()) {
+            return Err(invalid(
+                format!("{section}.{key}"),
+                "kp and kd must be finite and >= 0".into(),
+            ));
+        }
+        let matches: Vec<usize> = (0..N_JOINTS)
+            .filter(|&i| JOINT_NAMES[i] == key || JOINT_NAMES[i].ends_with(&format!("_{key}")))
+            .collect();
+        if matches.is_empty() {
+            return Err(invalid(
+                format!("{section}.{key}"),
+                "matches no joint".into(),
+            ));
+        }
+        for i in matches {
+            if JOINT_NAMES[i] == key || kp[i].is_nan() {
+                kp[i] = g.kp;
+                kd[i] = g.kd;
+            }
+        }
+    }
+    if let Some(i) = (0..N_JOINTS).find(|&i| kp[i].is_nan()) {
+        return Err(invalid(
+            section.into(),
+            format!("no gains for joint `{}`", JOINT_NAMES[i]),
+        ));
+    }
+    Ok((kp, kd))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo(p: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+    }
+
+    #[test]
+    fn shipped_config_loads_balance_operator_and_wbc_tables() {
+        let c = ControllerConfig::from_file(repo("config/controller.toml")).unwrap();
+        assert_eq!(c.balance.wbc, artemis_wbc::WbcParams::balancing());
+        assert!(c.balance.kp.iter().all(|k| *k > 0.0));
+        assert!(c.operator.com_height[0] < c.operator.com_height[1]);
+    }
+
+    #[test]
+    fn bad_balance_and_operator_values_name_their_key() {
+        let text = std::fs::read_to_string(repo("config/controller.toml")).unwrap();
+        let bad = text.replace("height_rate = 0.1", "height_rate = -1.0");
+        let e = ControllerConfig::parse(&bad, "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("balance.height_rate"), "{e}");
+        let bad = text.replace("com_height = [0.70, 0.86]", "com_height = [0.9, 0.7]");
+        let e = ControllerConfig::parse(&bad, "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("operator") && e.contains("com_height"), "{e}");
+        let bad = text.replace("knee_pitch = { kp = 60.0, kd = 2.0 }", "");
+        let e = ControllerConfig::parse(&bad, "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("balance.gains") && e.contains("knee_pitch"),
+            "{e}"
+        );
+        // The WBC file is checked too.
+        let dir = std::env::temp_dir().join(format!("artemis-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let wbc = std::fs::read_to_string(repo("config/wbc.toml")).unwrap();
+        std::fs::write(
+            dir.join("wbc.toml"),
+            wbc.replace("friction = 0.7", "friction = -0.7"),
+        )
+        .unwrap();
+        let est = repo("config/estimation.toml").display().to_string();
+        std::fs::write(
+            dir.join("controller.toml"),
+            text.replace("\"estimation.toml\"", &format!("\"{est}\"")),
+        )
+        .unwrap();
+        let e = ControllerConfig::from_file(dir.join("controller.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("wbc.toml") && e.contains("friction"), "{e}");
+        let _ = std::fs::remove_dir_all(dir);
     }
 }

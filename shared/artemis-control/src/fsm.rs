@@ -7,6 +7,15 @@
 //! | STAND          | PASSIVE       | the operator asks for PASSIVE                           |
 //! | HALT_DAMPING   | STAND         | safety is OK again and a stand request is pending       |
 //! | HALT_DAMPING   | PASSIVE       | safety is OK again and nothing is pending               |
+//! | STAND          | BALANCE       | balance is wanted and STAND has settled (`balance_ready`)|
+//! | BALANCE        | STAND         | the operator asks for STAND                             |
+//! | BALANCE        | HALT_DAMPING  | safety reports HALT_DAMPING (or goes silent)            |
+//! | BALANCE        | PASSIVE       | the operator asks for PASSIVE                           |
+//!
+//! Balance is wanted after an operator BALANCE request (which is also a stand request, so
+//! BALANCE is reached through STAND from PASSIVE), and from start-up when `auto_balance` is
+//! set; a STAND request clears it. WALK and RUN requests are not handled here: the controller
+//! refuses them until those behaviours exist.
 //!
 //! A stand request becomes pending on an operator STAND request, on an operator re-arm, and
 //! at start-up when `auto_stand` is set; a PASSIVE request clears it. PASSIVE ignores a latched
@@ -24,6 +33,8 @@ pub struct FsmInputs {
     pub request: Option<ModeRequest>,
     /// The operator sent a re-arm this tick.
     pub rearm: bool,
+    /// STAND has settled and a state estimate is available: BALANCE may start.
+    pub balance_ready: bool,
 }
 
 /// The FSM state and its pending request.
@@ -31,6 +42,7 @@ pub struct FsmInputs {
 pub struct Fsm {
     state: FsmState,
     stand_pending: bool,
+    balance_wanted: bool,
 }
 
 impl Fsm {
@@ -39,7 +51,21 @@ impl Fsm {
         Fsm {
             state: FsmState::Passive,
             stand_pending: auto_stand,
+            balance_wanted: false,
         }
+    }
+
+    /// Like [`Fsm::new`]; `auto_balance` makes BALANCE wanted from the start.
+    pub fn with_balance(auto_stand: bool, auto_balance: bool) -> Self {
+        Fsm {
+            balance_wanted: auto_balance,
+            ..Fsm::new(auto_stand)
+        }
+    }
+
+    /// Whether BALANCE is wanted once STAND has settled.
+    pub fn balance_wanted(&self) -> bool {
+        self.balance_wanted
     }
 
     /// Current state.
@@ -55,7 +81,14 @@ impl Fsm {
     /// Applies one tick of inputs; returns `Some(new_state)` on a transition.
     pub fn update(&mut self, inp: &FsmInputs) -> Option<FsmState> {
         match inp.request {
-            Some(ModeRequest::Stand) => self.stand_pending = true,
+            Some(ModeRequest::Stand) => {
+                self.stand_pending = true;
+                self.balance_wanted = false;
+            }
+            Some(ModeRequest::Balance) => {
+                self.stand_pending = true;
+                self.balance_wanted = true;
+            }
             Some(ModeRequest::Passive) => self.stand_pending = false,
             _ => {}
         }
@@ -74,6 +107,8 @@ impl Fsm {
             FsmState::Passive | FsmState::HaltDamping => self.state,
             _ if !inp.safety_ok => FsmState::HaltDamping,
             _ if inp.request == Some(ModeRequest::Passive) => FsmState::Passive,
+            FsmState::Stand if self.balance_wanted && inp.balance_ready => FsmState::Balance,
+            FsmState::Balance if !self.balance_wanted => FsmState::Stand,
             s => s,
         };
         if next == FsmState::Stand {
@@ -96,12 +131,61 @@ mod tests {
         safety_ok: true,
         request: None,
         rearm: false,
+        balance_ready: false,
     };
     const HALT: FsmInputs = FsmInputs {
         safety_ok: false,
         request: None,
         rearm: false,
+        balance_ready: false,
     };
+
+    #[test]
+    fn balance_is_reached_through_stand_and_left_on_request() {
+        let mut f = Fsm::new(false);
+        let ready = FsmInputs {
+            balance_ready: true,
+            ..OK
+        };
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Balance),
+                ..OK
+            }),
+            Some(FsmState::Stand)
+        );
+        assert_eq!(f.update(&OK), None, "waits until STAND has settled");
+        assert_eq!(f.update(&ready), Some(FsmState::Balance));
+        assert_eq!(f.update(&ready), None);
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Stand),
+                ..ready
+            }),
+            Some(FsmState::Stand)
+        );
+        assert_eq!(f.update(&ready), None, "STAND request clears balance");
+        // Auto balance: from start-up, and again after a halt and re-arm.
+        let mut g = Fsm::with_balance(true, true);
+        assert_eq!(g.update(&ready), Some(FsmState::Stand));
+        assert_eq!(g.update(&ready), Some(FsmState::Balance));
+        assert_eq!(g.update(&HALT), Some(FsmState::HaltDamping));
+        assert_eq!(
+            g.update(&FsmInputs {
+                rearm: true,
+                ..ready
+            }),
+            Some(FsmState::Stand)
+        );
+        assert_eq!(g.update(&ready), Some(FsmState::Balance));
+        assert_eq!(
+            g.update(&FsmInputs {
+                request: Some(ModeRequest::Passive),
+                ..ready
+            }),
+            Some(FsmState::Passive)
+        );
+    }
 
     #[test]
     fn auto_stand_waits_for_safety() {

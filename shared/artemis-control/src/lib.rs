@@ -4,22 +4,33 @@
 //! processes: each tick reads the measured state, updates the [`Fsm`], and computes the joint
 //! command of the active state. The process (`processes/controller`) only moves messages.
 //!
-//! States now: PASSIVE (no torque), STAND ([`stand`]) and HALT_DAMPING. Balancing, walking
-//! and running (Sections 4.2–4.3) add states here.
+//! States now: PASSIVE (no torque), STAND ([`stand`]), BALANCE ([`balance`], the whole-body
+//! controller) and HALT_DAMPING. Walking and running (Section 4.3) add states here.
+//!
+//! Threading (Section 3.1.3): the interface part ([`Controller`]) runs every 1 kHz tick; the
+//! estimation and whole-body control part ([`Planner`]) runs at 500 Hz. [`Controller::begin`]
+//! returns the [`PlanInput`] on every second tick, a [`Planner`] turns it into a [`Plan`], and
+//! [`Controller::accept`] hands the plan back; [`Controller::finish`] then computes the tick's
+//! command from the newest plan. The process runs the planner on its own thread;
+//! [`Controller::tick`] runs both in a fixed order on one thread (replay, tests, lockstep).
 #![deny(missing_docs)]
 
+pub mod balance;
 pub mod compensation;
 pub mod config;
 pub mod fsm;
+pub mod operator;
 pub mod stand;
 
 use artemis_joints::N_JOINTS;
 use artemis_model::{Data, Model};
 pub use artemis_msgs::CommandMode;
 
+use artemis_msgs::OperatorCommand;
 pub use compensation::{Compensation, ContactCompensation};
-pub use config::{ConfigError, ControllerConfig, PassiveMode};
+pub use config::{BalanceConfig, ConfigError, ControllerConfig, PassiveMode};
 pub use fsm::{Fsm, FsmInputs, FsmState, ModeRequest};
+pub use operator::{ModeEdge, Setpoint, SetpointLimits};
 use stand::{Ramp, min_jerk};
 
 /// Measured inputs of one tick.
@@ -37,6 +48,9 @@ pub struct TickInputs {
     pub fsm: FsmInputs,
     /// Raw sensors for the state estimator (Section 4.1); `None` skips estimation.
     pub sensors: Option<EstimatorSensors>,
+    /// The newest operator command of this tick, if one arrived (its set-point fields and
+    /// mode level; `fsm.request` and `fsm.rearm` carry what the process already decoded).
+    pub operator: Option<OperatorCommand>,
 }
 
 /// What the state estimator reads besides `q`, `dq` and the IMU orientation.
@@ -95,12 +109,173 @@ pub enum ControllerError {
     /// The state estimator cannot be built for this model.
     #[error(transparent)]
     Estimation(#[from] artemis_estimation::EstimatorError),
+    /// The whole-body controller cannot be built.
+    #[error(transparent)]
+    Wbc(#[from] artemis_wbc::WbcError),
     /// The model is not ARTEMIS-sized.
     #[error("model has {0} actuated joints, the controller needs {N_JOINTS}")]
     JointCount(usize),
 }
 
-/// The controller: model, workspace, FSM and the state of the active behaviour.
+/// What the 500 Hz step needs from the interface tick that starts it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanInput {
+    /// Interface tick counter (1 kHz).
+    pub tick: u64,
+    /// The tick's measured inputs.
+    pub inputs: TickInputs,
+    /// FSM state after this tick's update.
+    pub state: FsmState,
+    /// Operator set-point in force.
+    pub setpoint: Setpoint,
+    /// The STAND command of this tick (BALANCE starts its references from it).
+    pub stand: JointCommandOut,
+}
+
+/// WBC figures of one 500 Hz step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WbcReport {
+    /// Solve time, s (clarabel's own timer).
+    pub solve_time: f64,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// CoM target, world.
+    pub com_target: [f64; 3],
+    /// CoM from the estimated state, world.
+    pub com: [f64; 3],
+}
+
+/// The output of one 500 Hz step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// The interface tick it was planned on.
+    pub tick: u64,
+    /// Robot time it was planned at, s.
+    pub time: f64,
+    /// The FSM state it was planned for.
+    pub state: FsmState,
+    /// The command of a WBC behaviour; `None` when the state has none or the WBC failed.
+    pub command: Option<JointCommandOut>,
+    /// The WBC ran and gave no usable solution: the interface falls back.
+    pub fallback: bool,
+    /// WBC figures, when the WBC ran.
+    pub wbc: Option<WbcReport>,
+    /// The state estimate after this step.
+    pub estimate: Option<artemis_estimation::StateEstimate>,
+}
+
+/// Estimation and whole-body control: the 500 Hz part of the controller.
+#[derive(Debug)]
+pub struct Planner {
+    model: Model,
+    estimator: Option<artemis_estimation::StateEstimator>,
+    balance: balance::Balance,
+}
+
+impl Planner {
+    /// Builds the planner; all allocation but clarabel's first factorisation happens here.
+    pub fn new(model: Model, config: &ControllerConfig) -> Result<Self, ControllerError> {
+        let estimator = match &config.estimation {
+            Some(c) => Some(artemis_estimation::StateEstimator::new(&model, c)?),
+            None => None,
+        };
+        let wbc = artemis_wbc::Wbc::new(&model, config.balance.wbc, config.balance.solver)?;
+        let balance = balance::Balance::new(&model, wbc, config.balance, config.stand_posture);
+        Ok(Planner {
+            model,
+            estimator,
+            balance,
+        })
+    }
+
+    /// One 500 Hz step (Pseudocode 4, steps 1 and 7 for BALANCE).
+    pub fn step(&mut self, p: &PlanInput) -> Plan {
+        let inp = &p.inputs;
+        if let (Some(est), Some(s)) = (self.estimator.as_mut(), inp.sensors.as_ref()) {
+            // On bad input the estimator keeps its previous estimate; control goes on.
+            let _ = est.update(
+                &self.model,
+                &artemis_estimation::EstimatorInput {
+                    q: &inp.q,
+                    dq: &inp.dq,
+                    tau: &s.tau,
+                    toe_force: s.toe_force,
+                    heel_force: s.heel_force,
+                    imu_accel: s.imu_accel,
+                    imu_gyro: s.imu_gyro,
+                    imu_quat: inp.base_quat,
+                    imu_time_ns: s.imu_time_ns,
+                    swing_phase: [None, None],
+                },
+            );
+        }
+        let estimate = self
+            .estimator
+            .as_ref()
+            .map(|e| *e.estimate())
+            .filter(|e| e.valid);
+        let mut plan = Plan {
+            tick: p.tick,
+            time: inp.time,
+            state: p.state,
+            command: None,
+            fallback: false,
+            wbc: None,
+            estimate,
+        };
+        if p.state != FsmState::Balance {
+            self.balance.reset();
+            return plan;
+        }
+        let Some(est) = estimate else {
+            plan.fallback = true;
+            return plan;
+        };
+        let mut out = JointCommandOut::default();
+        let r = self.balance.step(
+            &self.model,
+            inp.time,
+            &est,
+            &inp.q,
+            &inp.dq,
+            &p.setpoint,
+            &p.stand,
+            &mut out,
+        );
+        let (rep, ok) = match r {
+            Ok(rep) => (rep, true),
+            Err(rep) => (rep, false),
+        };
+        plan.wbc = Some(WbcReport {
+            solve_time: rep.info.map_or(0.0, |i| i.solve_time),
+            iterations: rep.info.map_or(0, |i| i.iterations),
+            com_target: rep.com_target,
+            com: rep.com,
+        });
+        if ok && out.tau_ff.iter().all(|x| x.is_finite()) {
+            plan.command = Some(out);
+        } else {
+            plan.fallback = true;
+        }
+        plan
+    }
+}
+
+/// Counters the interface keeps about the plans it received.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanStats {
+    /// WBC solves.
+    pub solves: u64,
+    /// Steps that fell back.
+    pub fallbacks: u64,
+    /// The newest step fell back.
+    pub fallback_active: bool,
+    /// Longest solve, s.
+    pub solve_time_max: f64,
+}
+
+/// The controller interface: FSM, STAND, the operator set-point, and the hand-off to and
+/// from the [`Planner`].
 #[derive(Debug)]
 pub struct Controller {
     model: Model,
@@ -109,24 +284,30 @@ pub struct Controller {
     fsm: Fsm,
     ramp: Option<Ramp>,
     stand_since: f64,
+    state_since: f64,
     compensation: ContactCompensation,
     last: Compensation,
-    estimator: Option<artemis_estimation::StateEstimator>,
+    planner: Option<Planner>,
+    plan: Option<Plan>,
+    stats: PlanStats,
+    setpoint: Setpoint,
+    clamped: u32,
+    refused: Option<ModeRequest>,
+    mode_edge: ModeEdge,
+    ticks: u64,
+    stand_cmd: JointCommandOut,
 }
 
 impl Controller {
-    /// Builds a controller. All allocation happens here.
+    /// Builds a controller with its planner. All allocation happens here.
     pub fn new(model: Model, config: ControllerConfig) -> Result<Self, ControllerError> {
         if model.njoints() != N_JOINTS {
             return Err(ControllerError::JointCount(model.njoints()));
         }
         let data = Data::new(&model);
         let compensation = ContactCompensation::new(&model)?;
-        let fsm = Fsm::new(config.auto_stand);
-        let estimator = match &config.estimation {
-            Some(c) => Some(artemis_estimation::StateEstimator::new(&model, c)?),
-            None => None,
-        };
+        let fsm = Fsm::with_balance(config.auto_stand, config.balance.auto);
+        let planner = Planner::new(model.clone(), &config)?;
         let last = Compensation {
             forces: Default::default(),
             active: [false; 4],
@@ -139,10 +320,25 @@ impl Controller {
             fsm,
             ramp: None,
             stand_since: 0.0,
+            state_since: 0.0,
             compensation,
             last,
-            estimator,
+            planner: Some(planner),
+            plan: None,
+            stats: PlanStats::default(),
+            setpoint: Setpoint::default(),
+            clamped: 0,
+            refused: None,
+            mode_edge: ModeEdge::default(),
+            ticks: 0,
+            stand_cmd: JointCommandOut::default(),
         })
+    }
+
+    /// Takes the planner out, to run it on its own thread ([`Controller::tick`] then needs
+    /// the plans through [`Controller::accept`]).
+    pub fn take_planner(&mut self) -> Option<Planner> {
+        self.planner.take()
     }
 
     /// The FSM state.
@@ -162,57 +358,118 @@ impl Controller {
 
     /// The latest state estimate (Section 4.1), if an estimator is configured and has run.
     pub fn estimate(&self) -> Option<&artemis_estimation::StateEstimate> {
-        self.estimator
-            .as_ref()
-            .map(|e| e.estimate())
-            .filter(|e| e.valid)
+        self.plan.as_ref().and_then(|p| p.estimate.as_ref())
     }
 
-    /// One control tick (Pseudocode 2): estimate the state, update the FSM, then compute the
-    /// active state's command.
+    /// The newest plan.
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// Plan counters.
+    pub fn stats(&self) -> &PlanStats {
+        &self.stats
+    }
+
+    /// The operator set-point in force.
+    pub fn setpoint(&self) -> &Setpoint {
+        &self.setpoint
+    }
+
+    /// [`artemis_msgs::SetpointField`] bits clamped in the newest operator command.
+    pub fn clamped_fields(&self) -> u32 {
+        self.clamped
+    }
+
+    /// The newest refused mode request.
+    pub fn refused(&self) -> Option<ModeRequest> {
+        self.refused
+    }
+
+    /// One control tick on one thread: [`Controller::begin`], the planner when due, then
+    /// [`Controller::finish`]. Deterministic: the 500 Hz step runs on every second tick.
     pub fn tick(&mut self, inp: &TickInputs, out: &mut JointCommandOut) -> FsmState {
-        if let (Some(est), Some(s)) = (self.estimator.as_mut(), inp.sensors.as_ref()) {
-            // On bad input the estimator keeps its previous estimate; control goes on.
-            let _ = est.update(
-                &self.model,
-                &artemis_estimation::EstimatorInput {
-                    q: &inp.q,
-                    dq: &inp.dq,
-                    tau: &s.tau,
-                    toe_force: s.toe_force,
-                    heel_force: s.heel_force,
-                    imu_accel: s.imu_accel,
-                    imu_gyro: s.imu_gyro,
-                    imu_quat: inp.base_quat,
-                    imu_time_ns: s.imu_time_ns,
-                    swing_phase: [None, None],
-                },
-            );
+        if let Some(pi) = self.begin(inp)
+            && let Some(planner) = self.planner.as_mut()
+        {
+            let plan = planner.step(&pi);
+            self.accept(plan);
         }
-        if let Some(FsmState::Stand) = self.fsm.update(&inp.fsm) {
-            // Enter STAND from the measured posture, clamped into the soft limits so the
-            // command is always one the safety process accepts.
-            let mut from = inp.q;
-            for (k, x) in from.iter_mut().enumerate() {
-                *x = if x.is_finite() {
-                    x.clamp(self.model.lower_limits[k], self.model.upper_limits[k])
-                } else {
-                    self.config.stand_posture[k]
-                };
+        self.finish(inp, out)
+    }
+
+    /// First half of a tick: operator set-point, FSM update, STAND command. Returns the
+    /// planner's input on 500 Hz ticks (every second tick).
+    pub fn begin(&mut self, inp: &TickInputs) -> Option<PlanInput> {
+        let mut fsm = inp.fsm;
+        if let Some(op) = &inp.operator {
+            self.clamped = self.setpoint.apply(op, &self.config.operator);
+        }
+        // Mode requests arrive as a level; act on changes only.
+        fsm.request = fsm.request.and_then(|r| self.mode_edge.update(r));
+        if let Some(r @ (ModeRequest::Walk | ModeRequest::Run)) = fsm.request {
+            self.refused = Some(r);
+            fsm.request = None;
+        } else if fsm.request.is_some() {
+            self.refused = None;
+        }
+        let t = inp.time;
+        fsm.balance_ready = self.fsm.state() == FsmState::Balance
+            || (self.fsm.state() == FsmState::Stand
+                && self
+                    .ramp
+                    .is_some_and(|r| r.done(t - self.config.balance.settle_time))
+                && self.estimate().is_some());
+        let prev = self.fsm.state();
+        if let Some(next) = self.fsm.update(&fsm) {
+            self.state_since = t;
+            if next == FsmState::Stand {
+                self.enter_stand(inp, prev == FsmState::Balance);
             }
-            let to = self.clamped(self.config.stand_posture);
-            self.ramp = Some(Ramp::new(
-                from,
-                to,
-                inp.time,
-                self.config.ramp_speed,
-                self.config.min_ramp_duration,
-            ));
-            self.stand_since = inp.time;
         }
+        // STAND's command is computed in STAND and BALANCE: BALANCE blends from it and falls
+        // back to it.
+        let mut stand = JointCommandOut::default();
+        if matches!(self.fsm.state(), FsmState::Stand | FsmState::Balance) {
+            self.stand(inp, &mut stand);
+        }
+        self.stand_cmd = stand;
+        self.ticks += 1;
+        if !(self.ticks - 1).is_multiple_of(2) {
+            return None;
+        }
+        let pi = PlanInput {
+            tick: self.ticks - 1,
+            inputs: *inp,
+            state: self.fsm.state(),
+            setpoint: self.setpoint,
+            stand,
+        };
+        Some(pi)
+    }
+
+    /// Hands a plan back from the planner.
+    pub fn accept(&mut self, plan: Plan) {
+        if plan.wbc.is_some() {
+            self.stats.solves += u64::from(plan.command.is_some());
+            if let Some(w) = plan.wbc {
+                self.stats.solve_time_max = self.stats.solve_time_max.max(w.solve_time);
+            }
+        }
+        if plan.fallback {
+            self.stats.fallbacks += 1;
+        }
+        self.stats.fallback_active = plan.fallback;
+        self.plan = Some(plan);
+    }
+
+    /// Second half of a tick: the active state's command from the STAND command and the
+    /// newest plan.
+    pub fn finish(&mut self, inp: &TickInputs, out: &mut JointCommandOut) -> FsmState {
         *out = JointCommandOut::default();
         match self.fsm.state() {
-            FsmState::Stand => self.stand(inp, out),
+            FsmState::Stand => *out = self.stand_cmd,
+            FsmState::Balance => self.balance(inp, out),
             FsmState::HaltDamping => out.mode = CommandMode::Damping,
             _ => {
                 out.mode = match self.config.passive_mode {
@@ -223,6 +480,64 @@ impl Controller {
             }
         }
         self.fsm.state()
+    }
+
+    fn enter_stand(&mut self, inp: &TickInputs, from_balance: bool) {
+        // Enter STAND from the measured posture, clamped into the soft limits so the
+        // command is always one the safety process accepts.
+        let mut from = inp.q;
+        for (k, x) in from.iter_mut().enumerate() {
+            *x = if x.is_finite() {
+                x.clamp(self.model.lower_limits[k], self.model.upper_limits[k])
+            } else {
+                self.config.stand_posture[k]
+            };
+        }
+        let to = self.clamped(self.config.stand_posture);
+        self.ramp = Some(Ramp::new(
+            from,
+            to,
+            inp.time,
+            self.config.ramp_speed,
+            self.config.min_ramp_duration,
+        ));
+        // From BALANCE the feet already carry the robot: keep the feed-forward on.
+        self.stand_since = if from_balance {
+            f64::NEG_INFINITY
+        } else {
+            inp.time
+        };
+    }
+
+    fn balance(&mut self, inp: &TickInputs, out: &mut JointCommandOut) {
+        let stand = self.stand_cmd;
+        let plan = self
+            .plan
+            .as_ref()
+            .filter(|p| p.state == FsmState::Balance && !p.fallback)
+            .and_then(|p| p.command.map(|c| (c, p.time)));
+        let Some((mut wbc, t_plan)) = plan else {
+            // No plan yet, or the WBC failed: STAND's gravity and contact compensation,
+            // which is bounded by the torque limits.
+            *out = stand;
+            return;
+        };
+        // Between 500 Hz steps the references move on at the planned rate.
+        let dt = (inp.time - t_plan).clamp(0.0, 0.004);
+        for k in 0..N_JOINTS {
+            wbc.q_des[k] += wbc.dq_des[k] * dt;
+        }
+        let (s, _) = min_jerk((inp.time - self.state_since) / self.config.balance.handover_time);
+        for k in 0..N_JOINTS {
+            let mix = |a: f64, b: f64| (1.0 - s) * a + s * b;
+            out.q_des[k] = mix(stand.q_des[k], wbc.q_des[k]);
+            out.dq_des[k] = mix(stand.dq_des[k], wbc.dq_des[k]);
+            let limit = self.model.effort_limits[k];
+            out.tau_ff[k] = mix(stand.tau_ff[k], wbc.tau_ff[k]).clamp(-limit, limit);
+            out.kp[k] = mix(stand.kp[k], wbc.kp[k]);
+            out.kd[k] = mix(stand.kd[k], wbc.kd[k]);
+        }
+        out.mode = CommandMode::Command;
     }
 
     fn clamped(&self, mut q: [f64; N_JOINTS]) -> [f64; N_JOINTS] {

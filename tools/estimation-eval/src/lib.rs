@@ -279,8 +279,10 @@ pub fn run(o: &Options) -> Result<Report, String> {
         sim.fill_ground_truth(&mut gt0);
         sim.set_initial(&q, gt0.base_position[2] + o.drop_height);
     }
-    let ctrl_cfg =
+    let mut ctrl_cfg =
         ControllerConfig::from_file(repo("config/controller.toml")).map_err(|e| e.to_string())?;
+    // The evaluation scripts motions on top of STAND's posture; BALANCE would fight them.
+    ctrl_cfg.balance.auto = false;
     let load = || {
         artemis_model::Model::load(
             repo("models/artemis.urdf"),
@@ -288,7 +290,6 @@ pub fn run(o: &Options) -> Result<Report, String> {
         )
         .map_err(|e| e.to_string())
     };
-    let mut ctrl_cfg = ctrl_cfg;
     let est_cfg = ctrl_cfg
         .estimation
         .as_mut()
@@ -384,7 +385,9 @@ pub fn run(o: &Options) -> Result<Report, String> {
                 safety_ok: true,
                 request: None,
                 rearm: false,
+                balance_ready: false,
             },
+            operator: None,
             sensors: Some(EstimatorSensors {
                 tau: js.tau,
                 toe_force: js.toe_force,

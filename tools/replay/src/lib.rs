@@ -178,7 +178,9 @@ pub fn replay(
         safety_ok: false,
         request: None,
         rearm: false,
+        balance_ready: false,
     };
+    let mut operator: Option<OperatorCommand> = None;
     let mut out = JointCommandOut::default();
     for (stamp, _, ev) in evs {
         match ev {
@@ -200,6 +202,7 @@ pub fn replay(
                     fsm.request = Some(m);
                 }
                 fsm.rearm |= u(v, "rearm") == 1;
+                operator = Some(operator_from_json(v));
             }
             Ev::Cmd(c) => {
                 let k = u(c, "source_seq");
@@ -224,13 +227,16 @@ pub fn replay(
                         imu_gyro: arr(&i["gyro"]),
                         imu_time_ns: u(i, "robot_time_ns"),
                     }),
+                    operator,
                 };
                 controller.tick(&inputs, &mut out);
                 fsm = FsmInputs {
                     safety_ok: false,
                     request: None,
                     rearm: false,
+                    balance_ready: false,
                 };
+                operator = None;
                 r.ticks += 1;
                 let ours: [&[f64; N_JOINTS]; 5] =
                     [&out.q_des, &out.dq_des, &out.tau_ff, &out.kp, &out.kd];
@@ -265,4 +271,23 @@ pub fn replay(
         }
     }
     Ok(r)
+}
+
+/// The operator command as the log's JSON encoder wrote it.
+fn operator_from_json(v: &Value) -> OperatorCommand {
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    OperatorCommand {
+        vx: f("vx"),
+        vy: f("vy"),
+        yaw_rate: f("yaw_rate"),
+        com_height: f("com_height"),
+        roll: f("roll"),
+        pitch: f("pitch"),
+        yaw: f("yaw"),
+        lift_off_percentage: f("lift_off_percentage"),
+        fields: u(v, "fields") as u32,
+        mode_request: u(v, "mode_request") as u8,
+        rearm: u(v, "rearm") as u8,
+        ..OperatorCommand::default()
+    }
 }

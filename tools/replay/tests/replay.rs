@@ -81,6 +81,7 @@ fn record(path: &Path, n: u64, perturb: Option<u64>) {
                 .is_some_and(|s| s.state == 0 && k.saturating_sub(s.tick) <= SAFETY_FRESH_TICKS),
             request: op.and_then(|o| o.mode_request().ok()),
             rearm: false,
+            balance_ready: false,
         };
         let inputs = TickInputs {
             time: js.robot_time_ns as f64 * 1e-9,
@@ -96,6 +97,7 @@ fn record(path: &Path, n: u64, perturb: Option<u64>) {
                 imu_gyro: imu.gyro,
                 imu_time_ns: imu.robot_time_ns,
             }),
+            operator: op,
         };
         c.tick(&inputs, &mut out);
         let mut cmd = JointCommand::default();

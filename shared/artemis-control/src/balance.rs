@@ -1,0 +1,222 @@
+//! BALANCE (Sections 3.2.6, 4.2): both feet down, the whole-body controller holds the CoM
+//! over the support and the body at the operator's orientation and height, while the arms and
+//! head regulate angular momentum and posture.
+//!
+//! Runs in the 500 Hz step ([`crate::Planner`]) on the state estimate. Its output is the WBC's
+//! torque as feed-forward, plus `q_des`, `q̇_des` integrated from the WBC's `q̈` so that the
+//! joint PD only corrects what the model misses (Section 4.3.1.2).
+
+use artemis_estimation::StateEstimate;
+use artemis_estimation::lie::{quat_xyzw_to_matrix, roll_pitch_yaw};
+use artemis_joints::N_JOINTS;
+use artemis_model::Model;
+use artemis_model::spatial::{Vec3, rpy_to_matrix};
+use artemis_msgs::CommandMode;
+use artemis_wbc::{Ref3, SolveInfo, Wbc, WbcInput, WbcSolution};
+
+use crate::JointCommandOut;
+use crate::config::BalanceConfig;
+use crate::operator::Setpoint;
+
+/// What one BALANCE step reports besides the command.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BalanceReport {
+    /// CoM target, world.
+    pub com_target: [f64; 3],
+    /// Estimated CoM, world.
+    pub com: [f64; 3],
+    /// Solver outcome of this step (`None` if the WBC failed).
+    pub info: Option<SolveInfo>,
+}
+
+/// BALANCE's state between steps.
+#[derive(Debug)]
+pub struct Balance {
+    wbc: Wbc,
+    config: BalanceConfig,
+    active: bool,
+    stance_points: [Vec3; 4],
+    support_center: Vec3,
+    ground_z: f64,
+    heading: f64,
+    height: f64,
+    rpy: [f64; 3],
+    q_des: [f64; N_JOINTS],
+    dq_des: [f64; N_JOINTS],
+    last_time: f64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    posture: [f64; N_JOINTS],
+    lower: [f64; N_JOINTS],
+    upper: [f64; N_JOINTS],
+    /// The last solution, for status.
+    pub last: Option<WbcSolution>,
+}
+
+fn rate_limit(x: f64, target: f64, rate: f64, dt: f64) -> f64 {
+    x + (target - x).clamp(-rate * dt, rate * dt)
+}
+
+impl Balance {
+    /// Builds BALANCE with its WBC.
+    pub fn new(model: &Model, wbc: Wbc, config: BalanceConfig, posture: [f64; N_JOINTS]) -> Self {
+        let mut lower = [0.0; N_JOINTS];
+        let mut upper = [0.0; N_JOINTS];
+        lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
+        upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
+        Balance {
+            wbc,
+            config,
+            active: false,
+            stance_points: [Vec3::zeros(); 4],
+            support_center: Vec3::zeros(),
+            ground_z: 0.0,
+            heading: 0.0,
+            height: 0.0,
+            rpy: [0.0; 3],
+            q_des: [0.0; N_JOINTS],
+            dq_des: [0.0; N_JOINTS],
+            last_time: 0.0,
+            q: model.neutral(),
+            v: vec![0.0; model.nv],
+            posture,
+            lower,
+            upper,
+            last: None,
+        }
+    }
+
+    /// Leaves BALANCE: the next step starts afresh from the measured state.
+    pub fn reset(&mut self) {
+        self.active = false;
+        self.last = None;
+    }
+
+    /// Whether BALANCE has been entered since the last reset.
+    pub fn active(&self) -> bool {
+        self.active
+    }
+
+    fn load_state(&mut self, est: &StateEstimate, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
+        self.q[0..3].copy_from_slice(&est.base_position);
+        self.q[3..7].copy_from_slice(&est.base_quat);
+        artemis_model::normalize(&mut self.q);
+        self.q[7..].copy_from_slice(q);
+        self.v[0..3].copy_from_slice(&est.base_lin_vel);
+        self.v[3..6].copy_from_slice(&est.base_ang_vel);
+        self.v[6..].copy_from_slice(dq);
+    }
+
+    /// One 500 Hz step. `entry` is the command in force when BALANCE began (the STAND
+    /// command), used to start the joint-reference integrators without a jump. Returns the
+    /// command, or `Err` with the report when the WBC gave no solution (the caller falls back).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        model: &Model,
+        time: f64,
+        est: &StateEstimate,
+        q: &[f64; N_JOINTS],
+        dq: &[f64; N_JOINTS],
+        setpoint: &Setpoint,
+        entry: &JointCommandOut,
+        out: &mut JointCommandOut,
+    ) -> Result<BalanceReport, BalanceReport> {
+        self.load_state(est, q, dq);
+        if !self.active {
+            // Hold the support as found: stance points where they are, CoM over their centre,
+            // heading as it is, height as it is.
+            self.wbc.update_model(model, &self.q, &self.v);
+            let st = *self.wbc.state();
+            self.stance_points = st.points;
+            self.support_center = st.points.iter().sum::<Vec3>() / 4.0;
+            self.ground_z = self.support_center.z;
+            self.heading = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat))[2];
+            self.height = st.com.z - self.ground_z;
+            let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
+            self.rpy = [rpy[0], rpy[1], 0.0];
+            self.q_des = entry.q_des;
+            self.dq_des = [0.0; N_JOINTS];
+            self.last_time = time;
+            self.active = true;
+        }
+        let dt = (time - self.last_time).clamp(0.0, 0.01);
+        self.last_time = time;
+        let c = &self.config;
+        let target_h = setpoint.com_height.unwrap_or(self.height);
+        let h_prev = self.height;
+        self.height = rate_limit(self.height, target_h, c.height_rate, dt);
+        let h_vel = if dt > 0.0 {
+            (self.height - h_prev) / dt
+        } else {
+            0.0
+        };
+        for k in 0..3 {
+            self.rpy[k] = rate_limit(self.rpy[k], setpoint.rpy[k], c.angle_rate, dt);
+        }
+        let com_target = Vec3::new(
+            self.support_center.x + c.com_offset[0],
+            self.support_center.y + c.com_offset[1],
+            self.ground_z + self.height,
+        );
+        let body_rotation = rpy_to_matrix([self.rpy[0], self.rpy[1], self.heading + self.rpy[2]]);
+        let contact = if est.contact.point_contact.iter().any(|c| *c) {
+            est.contact.point_contact
+        } else {
+            [true; 4]
+        };
+        let inp = WbcInput {
+            q: &self.q,
+            v: &self.v,
+            contact,
+            com: Ref3 {
+                pos: com_target,
+                vel: Vec3::new(0.0, 0.0, h_vel),
+                acc: Vec3::zeros(),
+            },
+            body_rotation,
+            body_angular: (Vec3::zeros(), Vec3::zeros()),
+            stance_points: self.stance_points,
+            swing: [None, None],
+            arm_posture: core::array::from_fn(|i| self.posture[10 + i]),
+            head_posture: [self.posture[18], self.posture[19]],
+        };
+        let result = self.wbc.solve(model, &inp);
+        let st = self.wbc.state();
+        let mut report = BalanceReport {
+            com_target: com_target.into(),
+            com: st.com.into(),
+            info: None,
+        };
+        let sol = match result {
+            Ok(s) => s,
+            Err(_) => {
+                self.last = None;
+                return Err(report);
+            }
+        };
+        report.info = Some(sol.info);
+        self.last = Some(sol);
+        // Integrate q̈ into the joint references, leaking toward the measurement so that the
+        // PD corrects the model's error over a short horizon and never builds up.
+        let leak = (c.integrator_leak * dt).min(1.0);
+        for k in 0..N_JOINTS {
+            let qdd = sol.qdd[6 + k];
+            self.dq_des[k] += qdd * dt;
+            self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
+            self.q_des[k] += self.dq_des[k] * dt + 0.5 * qdd * dt * dt;
+            self.q_des[k] += (q[k] - self.q_des[k]) * leak;
+            let e = c.max_tracking_error;
+            self.q_des[k] = self.q_des[k]
+                .clamp(q[k] - e, q[k] + e)
+                .clamp(self.lower[k], self.upper[k]);
+        }
+        out.q_des = self.q_des;
+        out.dq_des = self.dq_des;
+        out.tau_ff = sol.tau;
+        out.kp = c.kp;
+        out.kd = c.kd;
+        out.mode = CommandMode::Command;
+        Ok(report)
+    }
+}
