@@ -4,7 +4,14 @@
 //! operator commands, runs one [`artemis_control::Controller`] tick and publishes the
 //! `JointCommand` (tagged with the joint state's seq) and its `ControllerStatus` heartbeat.
 //!
-//! Usage: `artemis-controller [--config config/controller.toml] [--no-auto-stand]
+//! Threads (Section 3.1.3): this thread is the 1 kHz interface; estimation and the whole-body
+//! controller ([`artemis_control::Planner`]) run at 500 Hz on a second thread. The hand-off is
+//! a pair of one-slot channels (bounded, preallocated, lock-free on the fast path). In real
+//! time the interface never waits: it uses the newest plan that has arrived, and a plan later
+//! than its 2 ms period counts as a deadline miss. With `--lockstep` it waits for the plan of
+//! its own tick, so a lockstep run is deterministic and `artemis-replay` reproduces it.
+//!
+//! Usage: `artemis-controller [--config config/controller.toml] [--lockstep] [--no-auto-stand]
 //! [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD]
 //! [--fault-oscillation JOINT:TICK:AMP:HZ]`
 //!
@@ -14,11 +21,13 @@
 //! one joint into a self-colliding posture, step it (velocity spike) or oscillate it.
 
 use std::process::ExitCode;
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, BusConfig, monotonic_ns};
 use artemis_control::{
-    Controller, ControllerConfig, EstimatorSensors, FsmInputs, JointCommandOut, TickInputs,
+    Controller, ControllerConfig, EstimatorSensors, FsmInputs, JointCommandOut, Plan, PlanInput,
+    Planner, TickInputs,
 };
 use artemis_model::Model;
 use artemis_msgs::{
@@ -31,6 +40,7 @@ const SAFETY_FRESH_TICKS: u64 = 20;
 
 struct Args {
     config: String,
+    lockstep: bool,
     auto_stand: Option<bool>,
     fault_nan_after_tick: Option<u64>,
     fault: Option<CommandFault>,
@@ -117,6 +127,7 @@ impl CommandFault {
 fn parse_args() -> Result<Args, String> {
     let mut a = Args {
         config: "config/controller.toml".into(),
+        lockstep: false,
         auto_stand: None,
         fault_nan_after_tick: None,
         fault: None,
@@ -125,6 +136,7 @@ fn parse_args() -> Result<Args, String> {
     while let Some(arg) = it.next() {
         match arg.as_str() {
             "--config" => a.config = it.next().ok_or("--config needs a value")?,
+            "--lockstep" => a.lockstep = true,
             "--no-auto-stand" => a.auto_stand = Some(false),
             "--auto-stand" => a.auto_stand = Some(true),
             "--fault-nan-after-tick" => {
@@ -141,7 +153,7 @@ fn parse_args() -> Result<Args, String> {
                 a.fault = Some(parse_fault(flag, &v)?);
             }
             "-h" | "--help" => {
-                return Err("usage: artemis-controller [--config PATH] [--no-auto-stand] [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD] [--fault-oscillation JOINT:TICK:AMP:HZ]".into());
+                return Err("usage: artemis-controller [--config PATH] [--lockstep] [--no-auto-stand] [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD] [--fault-oscillation JOINT:TICK:AMP:HZ]".into());
             }
             other => return Err(format!("unknown argument {other:?} (try --help)")),
         }
@@ -167,6 +179,10 @@ fn run() -> Result<(), String> {
     }
     let model = Model::load(&config.urdf, &config.actuators).map_err(|e| e.to_string())?;
     let mut controller = Controller::new(model, config).map_err(|e| e.to_string())?;
+    let planner = controller
+        .take_planner()
+        .ok_or("controller has no planner")?;
+    let (plan_tx, plan_rx) = spawn_planner(planner)?;
 
     let bus = Bus::open("artemis-controller", &BusConfig::from_env()).map_err(|e| e.to_string())?;
     let err = |e: &dyn std::fmt::Display| e.to_string();
@@ -193,6 +209,7 @@ fn run() -> Result<(), String> {
     let (mut tick_max_ns, mut overruns) = (0u64, 0u64);
     let mut last_state = controller.state();
     let mut wait_errors = 0u64;
+    let mut deadline_misses = 0u64;
     loop {
         // Only SIGINT/SIGTERM end the loop. Any other signal (SIGCONT after a SIGSTOP, …)
         // interrupts the wait; a controller that died of it would trip safety for nothing.
@@ -224,7 +241,9 @@ fn run() -> Result<(), String> {
             safety_ok: false,
             request: None,
             rearm: false,
+            balance_ready: false,
         };
+        let mut operator = None;
         while let Ok(Some(op)) = op_sub.receive() {
             // The service history replays the last operator command to a late joiner; a re-arm
             // or request from before we started is not meant for this controller.
@@ -240,6 +259,7 @@ fn run() -> Result<(), String> {
                 ),
             }
             fsm.rearm |= op.rearm == 1;
+            operator = Some(op);
         }
         fsm.safety_ok = safety.is_some_and(|s| {
             s.state() == Ok(SafetyState::Ok)
@@ -259,8 +279,34 @@ fn run() -> Result<(), String> {
                 imu_gyro: imu.gyro,
                 imu_time_ns: imu.robot_time_ns,
             }),
+            operator,
         };
-        let state = controller.tick(&inputs, &mut out);
+        if let Some(pi) = controller.begin(&inputs) {
+            // A plan still unclaimed in the slot means the planner is behind: this step is
+            // dropped and counted, the interface goes on with the newest plan it has.
+            if plan_tx.try_send(pi).is_err() {
+                deadline_misses += 1;
+            } else if args.lockstep {
+                match plan_rx.recv() {
+                    Ok(p) => controller.accept(p),
+                    Err(_) => return Err("planner thread died".into()),
+                }
+            }
+        }
+        loop {
+            match plan_rx.try_recv() {
+                Ok(p) => {
+                    // A plan for a tick more than one 500 Hz period back arrived late.
+                    if js.header.seq.saturating_sub(p.tick) > 2 {
+                        deadline_misses += 1;
+                    }
+                    controller.accept(p)
+                }
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return Err("planner thread died".into()),
+            }
+        }
+        let state = controller.finish(&inputs, &mut out);
         cmd.source_seq = js.header.seq;
         cmd.q_des = out.q_des;
         cmd.dq_des = out.dq_des;
@@ -299,6 +345,8 @@ fn run() -> Result<(), String> {
             status.base_ang_vel = e.base_ang_vel;
             status.contact = e.contact.foot_contact.map(u8::from);
         }
+        fill_wbc_status(&controller, &mut status);
+        status.wbc_deadline_misses = deadline_misses;
         status.set_state(state);
         let _ = status_pub.publish(&status);
         if state != last_state {
@@ -311,4 +359,52 @@ fn run() -> Result<(), String> {
     }
     eprintln!("artemis-controller: stopping");
     Ok(())
+}
+
+/// Starts the 500 Hz planner thread: one-slot channels each way.
+fn spawn_planner(mut planner: Planner) -> Result<(SyncSender<PlanInput>, Receiver<Plan>), String> {
+    let (in_tx, in_rx) = sync_channel::<PlanInput>(1);
+    let (out_tx, out_rx) = sync_channel::<Plan>(1);
+    std::thread::Builder::new()
+        .name("planner".into())
+        .spawn(move || {
+            while let Ok(pi) = in_rx.recv() {
+                let plan = planner.step(&pi);
+                // The interface drains this slot every tick; if it has gone, so do we.
+                if out_tx.send(plan).is_err() {
+                    break;
+                }
+            }
+        })
+        .map_err(|e| format!("cannot start the planner thread: {e}"))?;
+    Ok((in_tx, out_rx))
+}
+
+/// The WBC, set-point and plan fields of the status.
+fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
+    let sp = c.setpoint();
+    status.setpoint_velocity = sp.velocity;
+    status.setpoint_rpy = sp.rpy;
+    status.setpoint_com_height = sp.com_height.unwrap_or(0.0);
+    status.setpoint_lift_off = sp.lift_off_percentage;
+    status.clamped = c.clamped_fields();
+    status.refused_request = c.refused().map_or(0, |r| r.as_u8());
+    let st = c.stats();
+    status.wbc_solves = st.solves;
+    status.wbc_fallbacks = st.fallbacks;
+    status.wbc_fallback_active = u8::from(st.fallback_active);
+    status.wbc_solve_time_max_ns = (st.solve_time_max * 1e9) as u64;
+    match c.plan().and_then(|p| p.wbc) {
+        Some(w) => {
+            status.wbc_solve_time_ns = (w.solve_time * 1e9) as u64;
+            status.wbc_iterations = w.iterations;
+            status.com_position = w.com;
+            status.com_target = w.com_target;
+        }
+        None => {
+            status.wbc_solve_time_ns = 0;
+            status.wbc_iterations = 0;
+            status.com_target = [0.0; 3];
+        }
+    }
 }
