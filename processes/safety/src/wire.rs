@@ -50,6 +50,7 @@ pub fn behaviour(s: Result<FsmState, artemis_msgs::InvalidEnum>) -> Behaviour {
     match s {
         Ok(FsmState::Walk) => Behaviour::Walking,
         Ok(FsmState::Run) => Behaviour::Running,
+        Ok(FsmState::Balance) => Behaviour::Balancing,
         _ => Behaviour::Standing,
     }
 }

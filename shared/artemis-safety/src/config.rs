@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 /// Behaviour the thresholds are tuned for (issue 4 switches sets from the controller's FSM state).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Behaviour {
-    /// Standing and balancing.
+    /// Standing (STAND, PASSIVE, HALT_DAMPING).
     Standing,
     /// Walking.
     Walking,
@@ -20,16 +20,21 @@ pub enum Behaviour {
     Running,
     /// Deliberate jumps: the permissive set.
     Jumping,
+    /// Balancing on the whole-body controller (BALANCE).
+    Balancing,
 }
 
 impl Behaviour {
     /// All behaviours, in index order.
-    pub const ALL: [Behaviour; 4] = [
+    pub const ALL: [Behaviour; Behaviour::COUNT] = [
         Behaviour::Standing,
         Behaviour::Walking,
         Behaviour::Running,
         Behaviour::Jumping,
+        Behaviour::Balancing,
     ];
+    /// Number of behaviours.
+    pub const COUNT: usize = 5;
 
     /// The name used in the config file.
     pub const fn name(self) -> &'static str {
@@ -38,6 +43,7 @@ impl Behaviour {
             Behaviour::Walking => "walking",
             Behaviour::Running => "running",
             Behaviour::Jumping => "jumping",
+            Behaviour::Balancing => "balancing",
         }
     }
 
@@ -224,7 +230,7 @@ pub struct SafetyConfig {
     /// Behaviour whose thresholds are active at start-up.
     pub default_behaviour: Behaviour,
     /// One threshold set per behaviour, indexed by [`Behaviour::index`].
-    pub thresholds: [Thresholds; 4],
+    pub thresholds: [Thresholds; Behaviour::COUNT],
     /// Self-collision shapes and ignored pairs (`[collision]`).
     pub collision: CollisionConfig,
 }
@@ -328,7 +334,7 @@ impl SafetyConfig {
                     return Err(ConfigError::Parse {
                         origin: origin.to_owned(),
                         message: format!(
-                            "[behaviour.{k}]: unknown behaviour (expected standing, walking, running, jumping)"
+                            "[behaviour.{k}]: unknown behaviour (expected standing, walking, running, jumping, balancing)"
                         ),
                     });
                 }
@@ -369,7 +375,7 @@ impl SafetyConfig {
         Ok(SafetyConfig {
             urdf,
             default_behaviour,
-            thresholds: [sets[0], sets[1], sets[2], sets[3]],
+            thresholds: [sets[0], sets[1], sets[2], sets[3], sets[4]],
             collision,
         })
     }

@@ -14,7 +14,7 @@ use crate::{
 pub struct SafetySuite {
     checks: Vec<Box<dyn Check>>,
     limits: JointLimits,
-    thresholds: [Thresholds; 4],
+    thresholds: [Thresholds; crate::config::Behaviour::COUNT],
     behaviour: Behaviour,
     latch: HaltLatch,
     current: Option<Trip>,
