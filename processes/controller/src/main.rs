@@ -209,7 +209,6 @@ fn run() -> Result<(), String> {
     let (mut tick_max_ns, mut overruns) = (0u64, 0u64);
     let mut last_state = controller.state();
     let mut wait_errors = 0u64;
-    let mut deadline_misses = 0u64;
     loop {
         // Only SIGINT/SIGTERM end the loop. Any other signal (SIGCONT after a SIGSTOP, …)
         // interrupts the wait; a controller that died of it would trip safety for nothing.
@@ -285,7 +284,7 @@ fn run() -> Result<(), String> {
             // A plan still unclaimed in the slot means the planner is behind: this step is
             // dropped and counted, the interface goes on with the newest plan it has.
             if plan_tx.try_send(pi).is_err() {
-                deadline_misses += 1;
+                controller.plan_dropped();
             } else if args.lockstep {
                 match plan_rx.recv() {
                     Ok(p) => controller.accept(p),
@@ -295,13 +294,7 @@ fn run() -> Result<(), String> {
         }
         loop {
             match plan_rx.try_recv() {
-                Ok(p) => {
-                    // A plan for a tick more than one 500 Hz period back arrived late.
-                    if js.header.seq.saturating_sub(p.tick) > 2 {
-                        deadline_misses += 1;
-                    }
-                    controller.accept(p)
-                }
+                Ok(p) => controller.accept(p),
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => return Err("planner thread died".into()),
             }
@@ -346,7 +339,6 @@ fn run() -> Result<(), String> {
             status.contact = e.contact.foot_contact.map(u8::from);
         }
         fill_wbc_status(&controller, &mut status);
-        status.wbc_deadline_misses = deadline_misses;
         status.set_state(state);
         let _ = status_pub.publish(&status);
         if state != last_state {
@@ -394,6 +386,7 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
     status.wbc_fallbacks = st.fallbacks;
     status.wbc_fallback_active = u8::from(st.fallback_active);
     status.wbc_solve_time_max_ns = (st.solve_time_max * 1e9) as u64;
+    status.wbc_deadline_misses = st.deadline_misses;
     match c.plan().and_then(|p| p.wbc) {
         Some(w) => {
             status.wbc_solve_time_ns = (w.solve_time * 1e9) as u64;
@@ -404,6 +397,7 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
         None => {
             status.wbc_solve_time_ns = 0;
             status.wbc_iterations = 0;
+            status.com_position = [0.0; 3];
             status.com_target = [0.0; 3];
         }
     }

@@ -14,9 +14,8 @@ use artemis_model::spatial::{Vec3, rpy_to_matrix};
 use artemis_msgs::CommandMode;
 use artemis_wbc::{Ref3, SolveInfo, Wbc, WbcInput, WbcSolution};
 
-use crate::JointCommandOut;
 use crate::config::BalanceConfig;
-use crate::operator::Setpoint;
+use crate::{JointCommandOut, PlanInput};
 
 /// What one BALANCE step reports besides the command.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -107,21 +106,17 @@ impl Balance {
         self.v[6..].copy_from_slice(dq);
     }
 
-    /// One 500 Hz step. `entry` is the command in force when BALANCE began (the STAND
-    /// command), used to start the joint-reference integrators without a jump. Returns the
-    /// command, or `Err` with the report when the WBC gave no solution (the caller falls back).
-    #[allow(clippy::too_many_arguments)]
+    /// One 500 Hz step on the estimate `est`. BALANCE starts its joint references from the
+    /// STAND command in `p` (the command in force when it began), so they do not jump.
+    /// Returns the report, as `Err` when the WBC gave no solution (the caller falls back).
     pub fn step(
         &mut self,
         model: &Model,
-        time: f64,
+        p: &PlanInput,
         est: &StateEstimate,
-        q: &[f64; N_JOINTS],
-        dq: &[f64; N_JOINTS],
-        setpoint: &Setpoint,
-        entry: &JointCommandOut,
         out: &mut JointCommandOut,
     ) -> Result<BalanceReport, BalanceReport> {
+        let (time, q, dq, setpoint) = (p.inputs.time, &p.inputs.q, &p.inputs.dq, &p.setpoint);
         self.load_state(est, q, dq);
         if !self.active {
             // Hold the support as found: stance points where they are, CoM over their centre,
@@ -131,11 +126,11 @@ impl Balance {
             self.stance_points = st.points;
             self.support_center = st.points.iter().sum::<Vec3>() / 4.0;
             self.ground_z = self.support_center.z;
-            self.heading = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat))[2];
-            self.height = st.com.z - self.ground_z;
             let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
+            self.heading = rpy[2];
+            self.height = st.com.z - self.ground_z;
             self.rpy = [rpy[0], rpy[1], 0.0];
-            self.q_des = entry.q_des;
+            self.q_des = p.stand.q_des;
             self.dq_des = [0.0; N_JOINTS];
             self.last_time = time;
             self.active = true;

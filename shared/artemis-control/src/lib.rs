@@ -232,16 +232,7 @@ impl Planner {
             return plan;
         };
         let mut out = JointCommandOut::default();
-        let r = self.balance.step(
-            &self.model,
-            inp.time,
-            &est,
-            &inp.q,
-            &inp.dq,
-            &p.setpoint,
-            &p.stand,
-            &mut out,
-        );
+        let r = self.balance.step(&self.model, p, &est, &mut out);
         let (rep, ok) = match r {
             Ok(rep) => (rep, true),
             Err(rep) => (rep, false),
@@ -272,6 +263,9 @@ pub struct PlanStats {
     pub fallback_active: bool,
     /// Longest solve, s.
     pub solve_time_max: f64,
+    /// 500 Hz steps that missed their deadline: the plan arrived more than one 500 Hz period
+    /// after its tick, or the step was dropped because the planner was still busy.
+    pub deadline_misses: u64,
 }
 
 /// The controller interface: FSM, STAND, the operator set-point, and the hand-off to and
@@ -414,12 +408,11 @@ impl Controller {
             self.refused = None;
         }
         let t = inp.time;
-        fsm.balance_ready = self.fsm.state() == FsmState::Balance
-            || (self.fsm.state() == FsmState::Stand
-                && self
-                    .ramp
-                    .is_some_and(|r| r.done(t - self.config.balance.settle_time))
-                && self.estimate().is_some());
+        fsm.balance_ready = self.fsm.state() == FsmState::Stand
+            && self
+                .ramp
+                .is_some_and(|r| r.done(t - self.config.balance.settle_time))
+            && self.estimate().is_some();
         let prev = self.fsm.state();
         if let Some(next) = self.fsm.update(&fsm) {
             self.state_since = t;
@@ -448,19 +441,26 @@ impl Controller {
         Some(pi)
     }
 
-    /// Hands a plan back from the planner.
+    /// Hands a plan back from the planner. A plan for a tick more than one 500 Hz period
+    /// (2 ticks) before the current one counts as a deadline miss.
     pub fn accept(&mut self, plan: Plan) {
-        if plan.wbc.is_some() {
+        if let Some(w) = plan.wbc {
             self.stats.solves += u64::from(plan.command.is_some());
-            if let Some(w) = plan.wbc {
-                self.stats.solve_time_max = self.stats.solve_time_max.max(w.solve_time);
-            }
+            self.stats.solve_time_max = self.stats.solve_time_max.max(w.solve_time);
+        }
+        if self.ticks.saturating_sub(plan.tick + 1) > 2 {
+            self.stats.deadline_misses += 1;
         }
         if plan.fallback {
             self.stats.fallbacks += 1;
         }
         self.stats.fallback_active = plan.fallback;
         self.plan = Some(plan);
+    }
+
+    /// Counts a 500 Hz step the process could not hand to a busy planner.
+    pub fn plan_dropped(&mut self) {
+        self.stats.deadline_misses += 1;
     }
 
     /// Second half of a tick: the active state's command from the STAND command and the
@@ -578,5 +578,61 @@ impl Controller {
         out.kp = self.config.kp;
         out.kd = self.config.kd;
         out.mode = CommandMode::Command;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller() -> Controller {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let config = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
+        let model = Model::load(root.join(&config.urdf), root.join(&config.actuators)).unwrap();
+        Controller::new(model, config).unwrap()
+    }
+
+    fn inputs(time: f64) -> TickInputs {
+        TickInputs {
+            time,
+            q: [0.0; N_JOINTS],
+            dq: [0.0; N_JOINTS],
+            base_quat: [0.0, 0.0, 0.0, 1.0],
+            fsm: FsmInputs {
+                safety_ok: true,
+                request: None,
+                rearm: false,
+                balance_ready: false,
+            },
+            sensors: None,
+            operator: None,
+        }
+    }
+
+    #[test]
+    fn plans_come_every_second_tick_and_late_or_dropped_ones_are_deadline_misses() {
+        let mut c = controller();
+        let mut planner = c.take_planner().unwrap();
+        let mut out = JointCommandOut::default();
+        let mut pending = vec![];
+        for k in 0..8u64 {
+            if let Some(pi) = c.begin(&inputs(k as f64 * 1e-3)) {
+                assert_eq!(pi.tick, k);
+                pending.push(pi);
+            }
+            c.finish(&inputs(k as f64 * 1e-3), &mut out);
+        }
+        assert_eq!(
+            pending.iter().map(|p| p.tick).collect::<Vec<_>>(),
+            [0, 2, 4, 6]
+        );
+        // The plan of tick 6 arrives on tick 7: in time. The plan of tick 0 arrives on tick 7:
+        // late.
+        c.accept(planner.step(&pending[3]));
+        assert_eq!(c.stats().deadline_misses, 0);
+        c.accept(planner.step(&pending[0]));
+        assert_eq!(c.stats().deadline_misses, 1);
+        c.plan_dropped();
+        assert_eq!(c.stats().deadline_misses, 2);
     }
 }

@@ -385,7 +385,8 @@ message! {
         pub base_lin_vel: [f64; 3],
         /// Estimated base angular velocity in the body frame, rad/s.
         pub base_ang_vel: [f64; 3],
-        /// Estimated centre of mass in the world (from the estimated base pose), m.
+        /// Estimated centre of mass in the world (from the estimated base pose), m, while the
+        /// whole-body controller runs (zero in other states).
         pub com_position: [f64; 3],
         /// The whole-body controller's CoM target in the world, m (zero outside WBC states).
         pub com_target: [f64; 3],
@@ -394,7 +395,8 @@ message! {
         /// Operator set-point in force: body `[roll, pitch, yaw]` (rad; yaw relative to the
         /// heading held when the behaviour started).
         pub setpoint_rpy: [f64; 3],
-        /// Operator set-point in force: CoM height above the ground, m.
+        /// Operator set-point in force: CoM height above the ground, m; 0 until the operator
+        /// sets one (BALANCE then holds the height it started with).
         pub setpoint_com_height: f64,
         /// Operator set-point in force: lift-off percentage (Eq. 3.6).
         pub setpoint_lift_off: f64,

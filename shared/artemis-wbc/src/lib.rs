@@ -33,10 +33,10 @@ use artemis_model::{
     Data, Model, ReferenceFrame, centroidal_momentum_matrix, compute_bias_accelerations,
     compute_joint_jacobians, frame_jacobian, frame_jdot_v, rnea,
 };
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, SolverStatus};
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
 
 pub use params::{Posture, Task3, WbcParams};
-pub use qp::{FixedQp, QpError, SolveInfo};
+pub use qp::{FixedQp, QpError, SolveInfo, usable};
 
 /// Velocity dimension (6 + 20).
 pub const NV: usize = 6 + N_JOINTS;
@@ -632,11 +632,6 @@ impl Wbc {
             self.qp.set_a(R_TMIN + k, T0 + k, -1.0);
             self.qp.b[R_TMIN + k] = self.tau_max[k];
         }
-    }
-
-    /// Whether a status counts as a usable solution.
-    pub fn usable(status: SolverStatus) -> bool {
-        matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
     }
 }
 

@@ -13,6 +13,11 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
+/// Whether a status counts as a usable solution (full or reduced accuracy).
+pub fn usable(status: SolverStatus) -> bool {
+    matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
 /// Outcome of one solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveInfo {
@@ -243,16 +248,11 @@ impl FixedQp {
             iterations: sol.iterations,
             solve_time: sol.solve_time,
         };
-        match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                if sol.x.iter().all(|v| v.is_finite()) {
-                    self.x.copy_from_slice(&sol.x);
-                    Ok(info)
-                } else {
-                    Err(QpError::Failed(info))
-                }
-            }
-            _ => Err(QpError::Failed(info)),
+        if usable(sol.status) && sol.x.iter().all(|v| v.is_finite()) {
+            self.x.copy_from_slice(&sol.x);
+            Ok(info)
+        } else {
+            Err(QpError::Failed(info))
         }
     }
 

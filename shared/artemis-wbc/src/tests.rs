@@ -76,7 +76,7 @@ fn standing_solution_satisfies_dynamics_friction_and_torque_limits() {
     w.update_model(&model, &q, &v);
     let inp = input(&w, &q, &v, [true; 4]);
     let sol = w.solve(&model, &inp).unwrap();
-    assert!(Wbc::usable(sol.info.status));
+    assert!(usable(sol.info.status));
     let res = dynamics_residual(&model, &q, &v, &sol);
     assert!(res < 1e-4, "dynamics residual {res} N(m)");
     let mu = WbcParams::balancing().friction;
@@ -299,7 +299,7 @@ fn infeasible_and_non_finite_problems_are_errors_not_panics() {
     qp.set_a(1, 0, -1.0);
     qp.b[1] = -1.0;
     match qp.solve() {
-        Err(QpError::Failed(info)) => assert!(!Wbc::usable(info.status)),
+        Err(QpError::Failed(info)) => assert!(!usable(info.status)),
         other => panic!("expected a failed solve, got {other:?}"),
     }
     // NaN in the state never reaches the solver.
