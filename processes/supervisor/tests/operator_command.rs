@@ -9,104 +9,27 @@
 use artemis_bus::monotonic_ns;
 use artemis_bus::{Bus, BusConfig};
 use artemis_msgs::{ControllerStatus, FsmState, ModeRequest, OperatorCommand, SetpointField};
-use artemis_supervisor::protocol::{CommandOutcome, CommandReport, Status};
-use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
+use artemis_supervisor::protocol::{CommandOutcome, CommandReport};
+use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-const BIN: &str = env!("CARGO_BIN_EXE_artemis");
+mod common;
+use common::{BIN, Sup};
 
-struct Sup {
-    dir: PathBuf,
-    child: Child,
-    cfg: BusConfig,
-}
+/// The idle profile the set-point tests run under.
+const IDLE: &str = "[[process]]\nname = \"idle\"\ncommand = [\"sleep\", \"1000\"]\n";
 
-impl Sup {
-    fn up(name: &str) -> Sup {
-        let cfg = BusConfig::unique_for_test(name);
-        let dir = std::env::temp_dir().join(format!("artemis-sup-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("profile.toml");
-        std::fs::write(
-            &path,
-            "[[process]]\nname = \"idle\"\ncommand = [\"sleep\", \"1000\"]\n",
-        )
-        .unwrap();
-        let child = Command::new(BIN)
-            .arg("--run-dir")
-            .arg(&dir)
-            .args(["up", "--profile"])
-            .arg(&path)
-            .env("ARTEMIS_IOX_PREFIX", &cfg.prefix)
-            .stdout(Stdio::from(
-                std::fs::File::create(dir.join("up.out")).unwrap(),
-            ))
-            .stderr(Stdio::from(
-                std::fs::File::create(dir.join("up.err")).unwrap(),
-            ))
-            .spawn()
-            .unwrap();
-        let sup = Sup { dir, child, cfg };
-        let t0 = Instant::now();
-        while sup
-            .status()
-            .is_none_or(|s| s.processes[0].state != "running")
-        {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "supervisor not up:\n{}",
-                sup.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        sup
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(self.dir.join("up.out")).unwrap_or_default()
-            + &std::fs::read_to_string(self.dir.join("up.err")).unwrap_or_default()
-    }
-
-    fn cli(&self, args: &[&str]) -> Output {
-        Command::new(BIN)
-            .arg("--run-dir")
-            .arg(&self.dir)
-            .args(args)
-            .output()
-            .unwrap()
-    }
-
-    fn status(&self) -> Option<Status> {
-        let o = self.cli(&["status", "--json"]);
-        o.status
-            .success()
-            .then(|| serde_json::from_slice(&o.stdout).ok())
-            .flatten()
-    }
-
-    fn down(mut self) {
-        assert!(self.cli(&["down"]).status.success());
-        let t0 = Instant::now();
-        while self.child.try_wait().unwrap().is_none() {
-            assert!(t0.elapsed() < Duration::from_secs(20), "no exit after down");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Sup {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.dir);
-        }
-    }
+/// `artemis up` on a private bus; returns once its one process runs.
+fn up(name: &str) -> (Sup, BusConfig) {
+    let cfg = BusConfig::unique_for_test(name);
+    let sup = Sup::up(name, IDLE, &[("ARTEMIS_IOX_PREFIX", &cfg.prefix)]);
+    sup.wait_for("the idle process", Duration::from_secs(20), |s| {
+        s.processes[0].state == "running"
+    });
+    (sup, cfg)
 }
 
 fn text(o: &Output) -> String {
@@ -239,8 +162,8 @@ fn fake_controller(cfg: &BusConfig) -> Bg {
 
 #[test]
 fn the_daemon_publishes_the_set_point_at_10_hz_with_its_fields_and_the_mode_level() {
-    let sup = Sup::up("opcmd");
-    let (rec, samples) = record(&sup.cfg);
+    let (sup, cfg) = up("opcmd");
+    let (rec, samples) = record(&cfg);
     // Before any command: neutral samples, published continuously.
     std::thread::sleep(Duration::from_millis(600));
     let before = samples.lock().unwrap().clone();
@@ -351,8 +274,8 @@ fn the_daemon_publishes_the_set_point_at_10_hz_with_its_fields_and_the_mode_leve
 
 #[test]
 fn the_cli_reports_the_set_point_in_force_what_was_clamped_and_a_refused_mode() {
-    let sup = Sup::up("opctl");
-    let _ctl = fake_controller(&sup.cfg);
+    let (sup, cfg) = up("opctl");
+    let _ctl = fake_controller(&cfg);
 
     let o = sup.cli(&[
         "command", "--mode", "balance", "--height", "0.85", "--roll", "0", "--pitch", "0.1",
