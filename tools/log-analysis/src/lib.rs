@@ -14,7 +14,8 @@ use artemis_model::nalgebra::Vector3;
 use artemis_model::spatial::quat_xyzw_to_matrix;
 use artemis_model::{Data, Model, center_of_mass, frames_forward_kinematics};
 use artemis_msgs::{
-    ControllerStatus, JointState, N_JOINTS, OperatorCommand, SetpointField, SimGroundTruth,
+    ControllerStatus, JointCommand, JointState, N_JOINTS, OperatorCommand, SetpointField,
+    SimGroundTruth,
 };
 use serde_json::Value;
 use std::collections::HashMap;
@@ -78,6 +79,12 @@ pub struct Tick {
     pub contact: Option<[bool; 2]>,
     /// Operator command `(vx, vy, yaw_rate)` in force, if any was logged.
     pub command: Option<[f64; 3]>,
+    /// The whole-body controller's CoM target of this tick, if it reported one (non-zero).
+    pub com_target: Option<[f64; 3]>,
+    /// `(τ_ff, τ_applied)`: the feed-forward torque of the command applied in the step that
+    /// led to this tick (computed from tick − 1) and the torque the sim applied in that step.
+    /// Simulation logs in Command mode only.
+    pub torques: Option<([f64; N_JOINTS], [f64; N_JOINTS])>,
 }
 
 /// The log lined up per tick.
@@ -118,6 +125,7 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
     };
     let gt = by_seq(artemis_log::encode::topic::<SimGroundTruth>(), "seq");
     let cs = by_seq(artemis_log::encode::topic::<ControllerStatus>(), "tick");
+    let cmds = by_seq(artemis_log::encode::topic::<JointCommand>(), "source_seq");
     let base_source = if !gt.is_empty() {
         BaseSource::GroundTruth
     } else if !cs.is_empty() {
@@ -178,6 +186,20 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             let b = |i: usize| c["contact"][i].as_u64().unwrap_or(0) != 0;
             contact = Some([b(0), b(1)]);
         }
+        let com_target = cs.get(&seq).and_then(|c| {
+            let t: [f64; 3] = arr(&c["com_target"]);
+            (t.iter().all(|x| x.is_finite()) && t != [0.0; 3]).then_some(t)
+        });
+        // The sim applies the command of tick k − 1 during the step to tick k; a command in
+        // Command mode (1) that the sim applied as such (applied_mode 1).
+        let torques = match (seq.checked_sub(1).and_then(|k| cmds.get(&k)), gt.get(&seq)) {
+            (Some(c), Some(g))
+                if c["mode"].as_u64() == Some(1) && g["applied_mode"].as_u64() == Some(1) =>
+            {
+                Some((arr(&c["tau_ff"]), arr(&g["tau_applied"])))
+            }
+            _ => None,
+        };
         let toe: [f64; 2] = arr(&v["toe_force"]);
         let heel: [f64; 2] = arr(&v["heel_force"]);
         ticks.push(Tick {
@@ -190,6 +212,8 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             base,
             contact,
             command,
+            com_target,
+            torques,
         });
     }
     Ok(Run { ticks, base_source })
@@ -251,6 +275,15 @@ pub struct Report {
     pub com_z: Vec<f64>,
     /// CoM vertical velocity, m/s.
     pub com_vz: Vec<f64>,
+    /// Horizontal distance of the CoM (from the logged base: ground truth in sim) to the
+    /// whole-body controller's CoM target, m (NaN where the controller reported none).
+    pub com_error_xy: Vec<f64>,
+    /// Vertical CoM error against the target, m (NaN likewise).
+    pub com_error_z: Vec<f64>,
+    /// Share of the applied joint torque that is feed-forward, `1 − Σ|τ_applied − τ_ff| /
+    /// Σ|τ_applied|` over joints and the ticks with a WBC CoM target (Section 4.3.1.2: the
+    /// PD feedback is below 5 % on ARTEMIS). `None` without such ticks.
+    pub feedforward_share: Option<f64>,
     /// Estimated contact per foot (controller), if logged.
     pub contact_est: Option<[Vec<bool>; 2]>,
     /// Force-sensor contact per foot.
@@ -303,6 +336,7 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
     let n = run.ticks.len();
     let mut est = [Vec::with_capacity(n), Vec::with_capacity(n)];
     let mut any_est = false;
+    let (mut pd_abs, mut applied_abs) = (0.0, 0.0);
     for tk in &run.ticks {
         r.t.push(tk.t);
         r.pgm
@@ -333,7 +367,21 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
         let h = hip_z - sole_z;
         r.hip_height.push(h);
         r.froude.push(metrics::froude(speed, h).unwrap_or(f64::NAN));
-        r.com_z.push(center_of_mass(model, &mut data, &q).z);
+        let com = center_of_mass(model, &mut data, &q);
+        r.com_z.push(com.z);
+        let (exy, ez) = tk.com_target.map_or((f64::NAN, f64::NAN), |c| {
+            ((com.x - c[0]).hypot(com.y - c[1]), com.z - c[2])
+        });
+        r.com_error_xy.push(exy);
+        r.com_error_z.push(ez);
+        if let (Some(_), Some((ff, applied))) = (tk.com_target, tk.torques) {
+            for (f, a) in ff.iter().zip(&applied) {
+                if f.is_finite() && a.is_finite() {
+                    pd_abs += (a - f).abs();
+                    applied_abs += a.abs();
+                }
+            }
+        }
         for f in 0..2 {
             r.contact_force[f].push(tk.foot_force[f] > o.contact_force);
             est[f].push(tk.contact.is_some_and(|c| c[f]));
@@ -350,6 +398,7 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
     if any_est {
         r.contact_est = Some(est);
     }
+    r.feedforward_share = (applied_abs > 0.0).then(|| 1.0 - pd_abs / applied_abs);
     r.com_vz = metrics::derivative(&r.t, &r.com_z);
     r.cot_window = metrics::windowed_cot(
         &r.t,
@@ -425,6 +474,8 @@ impl Report {
         row("Froude number, Eq. 4.3", &self.froude);
         row("CoM z [m]", &self.com_z);
         row("CoM z velocity [m/s]", &self.com_vz);
+        row("CoM - WBC target, horizontal [m]", &self.com_error_xy);
+        row("CoM - WBC target, vertical [m]", &self.com_error_z);
         for (k, name) in ["vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"]
             .iter()
             .enumerate()
@@ -441,6 +492,13 @@ impl Report {
         s += &format!(
             "PGM over the whole run (RMS over time and joints): {}\n",
             fmt(self.pgm_run)
+        );
+        let wbc_ticks = self.com_error_xy.iter().filter(|x| x.is_finite()).count();
+        s += &format!(
+            "whole-body control: {} ticks with a CoM target; feed-forward share of the applied torque {}\n",
+            wbc_ticks,
+            self.feedforward_share
+                .map_or("-".into(), |f| format!("{:.1} %", 100.0 * f))
         );
         let hist: Vec<String> = self.pgm_histogram.iter().map(|c| c.to_string()).collect();
         s += &format!(
@@ -477,7 +535,7 @@ impl Report {
     /// Every per-tick series as CSV (header line first).
     pub fn csv(&self) -> String {
         let mut s = String::from(
-            "t,pgm,power,speed,cot,cot_window,hip_height,froude,com_z,com_vz,contact_est_left,contact_est_right,contact_force_left,contact_force_right,cmd_vx,cmd_vy,cmd_yaw_rate,vx,vy,yaw_rate\n",
+            "t,pgm,power,speed,cot,cot_window,hip_height,froude,com_z,com_vz,com_error_xy,com_error_z,contact_est_left,contact_est_right,contact_force_left,contact_force_right,cmd_vx,cmd_vy,cmd_yaw_rate,vx,vy,yaw_rate\n",
         );
         for i in 0..self.t.len() {
             let est = |f: usize| {
@@ -486,7 +544,7 @@ impl Report {
                     .map_or("".into(), |c| (c[f][i] as u8).to_string())
             };
             s += &format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                 self.t[i],
                 self.pgm[i],
                 self.power[i],
@@ -497,6 +555,8 @@ impl Report {
                 self.froude[i],
                 self.com_z[i],
                 self.com_vz[i],
+                self.com_error_xy[i],
+                self.com_error_z[i],
                 est(0),
                 est(1),
                 self.contact_force[0][i] as u8,

@@ -240,3 +240,83 @@ fn a_command_updates_only_the_velocity_fields_its_mask_sets() {
     assert_eq!(at(250), Some([0.5, 0.0, 0.2]));
     assert_eq!(at(350), Some([0.5, -0.1, 0.2]));
 }
+
+#[test]
+fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
+    use artemis_msgs::{CommandMode, JointCommand};
+    let model = artemis_model::load_default().unwrap();
+    // Base at (0, 0, 1), joints at zero: the true CoM is the model's.
+    let mut q = model.neutral();
+    q[2] = 1.0;
+    let mut data = artemis_model::Data::new(&model);
+    let com = artemis_model::center_of_mass(&model, &mut data, &q);
+    let target = [com.x + 0.03, com.y + 0.04, com.z - 0.01];
+    let path = tmp("wbc.mcap");
+    let mut w =
+        LogWriter::create(&path, &WriterOptions::default(), None, 0, BTreeMap::new()).unwrap();
+    let tau = [10.0; N_JOINTS];
+    for k in 1..=2000u64 {
+        let stamp = 5_000_000_000 + k * 1_000_000;
+        let mut g = SimGroundTruth::default();
+        g.header.seq = k;
+        g.header.stamp_ns = stamp;
+        g.base_position = [0.0, 0.0, 1.0];
+        g.base_quat = [0.0, 0.0, 0.0, 1.0];
+        g.tau_applied = tau;
+        g.applied_mode = 1;
+        w.sim_ground_truth(&g).unwrap();
+        // The controller runs the WBC from tick 1001 on.
+        let mut cs = ControllerStatus::default();
+        cs.header.seq = k;
+        cs.header.stamp_ns = stamp;
+        cs.tick = k;
+        if k > 1000 {
+            cs.com_target = target;
+        }
+        w.controller_status(&cs).unwrap();
+        let mut c = JointCommand::default();
+        c.header.seq = k;
+        c.header.stamp_ns = stamp;
+        c.source_seq = k;
+        c.set_mode(CommandMode::Command);
+        // 90 % feed-forward in the WBC part, none before.
+        c.tau_ff = if k >= 1000 {
+            [9.0; N_JOINTS]
+        } else {
+            [0.0; N_JOINTS]
+        };
+        w.joint_command(&c).unwrap();
+        let mut j = JointState::default();
+        j.header.seq = k;
+        j.header.stamp_ns = stamp;
+        j.robot_time_ns = k * 1_000_000;
+        w.joint_state(&j).unwrap();
+    }
+    let sum = w.summary();
+    w.finish(&sum).unwrap();
+    let run = extract(&read_file(&path).unwrap()).unwrap();
+    let r = analyze(&run, &model, &Options::default()).unwrap();
+    let with_target: Vec<usize> = (0..r.t.len())
+        .filter(|&i| r.com_error_xy[i].is_finite())
+        .collect();
+    assert_eq!(with_target.len(), 1000);
+    for i in with_target {
+        assert!(
+            (r.com_error_xy[i] - 0.05).abs() < 1e-9,
+            "{}",
+            r.com_error_xy[i]
+        );
+        assert!(
+            (r.com_error_z[i] - 0.01).abs() < 1e-9,
+            "{}",
+            r.com_error_z[i]
+        );
+    }
+    let share = r.feedforward_share.unwrap();
+    assert!((share - 0.9).abs() < 1e-12, "feed-forward share {share}");
+    assert!(
+        r.table()
+            .contains("feed-forward share of the applied torque 90.0 %")
+    );
+    let _ = std::fs::remove_file(path);
+}
