@@ -39,6 +39,9 @@ pub struct Balance {
     ground_z: f64,
     heading: f64,
     height: f64,
+    /// The CoM target in force: it moves from where the CoM was on entry to over the support
+    /// centre, and with height commands, at `com_rate`.
+    com_ref: Vec3,
     rpy: [f64; 3],
     q_des: [f64; N_JOINTS],
     dq_des: [f64; N_JOINTS],
@@ -72,6 +75,7 @@ impl Balance {
             ground_z: 0.0,
             heading: 0.0,
             height: 0.0,
+            com_ref: Vec3::zeros(),
             rpy: [0.0; 3],
             q_des: [0.0; N_JOINTS],
             dq_des: [0.0; N_JOINTS],
@@ -119,8 +123,9 @@ impl Balance {
         let (time, q, dq, setpoint) = (p.inputs.time, &p.inputs.q, &p.inputs.dq, &p.setpoint);
         self.load_state(est, q, dq);
         if !self.active {
-            // Hold the support as found: stance points where they are, CoM over their centre,
-            // heading as it is, height as it is.
+            // Hold the support as found: stance points where they are, heading as it is,
+            // height as it is; the CoM target starts where the CoM is and moves over the
+            // support centre.
             self.wbc.update_model(model, &self.q, &self.v);
             let st = *self.wbc.state();
             self.stance_points = st.points;
@@ -129,6 +134,7 @@ impl Balance {
             let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
             self.heading = rpy[2];
             self.height = st.com.z - self.ground_z;
+            self.com_ref = st.com;
             self.rpy = [rpy[0], rpy[1], 0.0];
             self.q_des = p.stand.q_des;
             self.dq_des = [0.0; N_JOINTS];
@@ -138,35 +144,37 @@ impl Balance {
         let dt = (time - self.last_time).clamp(0.0, 0.01);
         self.last_time = time;
         let c = &self.config;
-        let target_h = setpoint.com_height.unwrap_or(self.height);
-        let h_prev = self.height;
-        self.height = rate_limit(self.height, target_h, c.height_rate, dt);
-        let h_vel = if dt > 0.0 {
-            (self.height - h_prev) / dt
-        } else {
-            0.0
-        };
+        self.height = setpoint.com_height.unwrap_or(self.height);
         for k in 0..3 {
             self.rpy[k] = rate_limit(self.rpy[k], setpoint.rpy[k], c.angle_rate, dt);
         }
-        let com_target = Vec3::new(
+        let goal = Vec3::new(
             self.support_center.x + c.com_offset[0],
             self.support_center.y + c.com_offset[1],
             self.ground_z + self.height,
         );
-        let body_rotation = rpy_to_matrix([self.rpy[0], self.rpy[1], self.heading + self.rpy[2]]);
-        let contact = if est.contact.point_contact.iter().any(|c| *c) {
-            est.contact.point_contact
+        let prev = self.com_ref;
+        for k in 0..3 {
+            self.com_ref[k] = rate_limit(self.com_ref[k], goal[k], c.com_rate, dt);
+        }
+        let com_target = self.com_ref;
+        let com_vel = if dt > 0.0 {
+            (self.com_ref - prev) / dt
         } else {
-            [true; 4]
+            Vec3::zeros()
         };
+        let body_rotation = rpy_to_matrix([self.rpy[0], self.rpy[1], self.heading + self.rpy[2]]);
+        // BALANCE is double support by definition: every point may carry force (the pyramid
+        // keeps it unilateral). Dropping a lightly loaded foot on the contact estimate would
+        // take away the very support that has to catch a lean toward it.
+        let contact = [true; 4];
         let inp = WbcInput {
             q: &self.q,
             v: &self.v,
             contact,
             com: Ref3 {
                 pos: com_target,
-                vel: Vec3::new(0.0, 0.0, h_vel),
+                vel: com_vel,
                 acc: Vec3::zeros(),
             },
             body_rotation,

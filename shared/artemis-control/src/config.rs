@@ -69,7 +69,7 @@ struct BalanceFile {
     wbc: String,
     integrator_leak: f64,
     max_tracking_error: f64,
-    height_rate: f64,
+    com_rate: f64,
     angle_rate: f64,
     #[serde(default)]
     com_offset: [f64; 2],
@@ -96,8 +96,9 @@ pub struct BalanceConfig {
     pub integrator_leak: f64,
     /// Largest distance of a joint reference from the measured joint [rad].
     pub max_tracking_error: f64,
-    /// Rate limit of CoM height set-point changes [m/s].
-    pub height_rate: f64,
+    /// Rate limit of CoM target changes [m/s]: the move over the support on entry and
+    /// height commands.
+    pub com_rate: f64,
     /// Rate limit of body orientation set-point changes [rad/s].
     pub angle_rate: f64,
     /// CoM target offset from the support centre, world x and y [m].
@@ -272,7 +273,7 @@ impl ControllerConfig {
             ("balance.handover_time", b.handover_time),
             ("balance.integrator_leak", b.integrator_leak),
             ("balance.max_tracking_error", b.max_tracking_error),
-            ("balance.height_rate", b.height_rate),
+            ("balance.com_rate", b.com_rate),
             ("balance.angle_rate", b.angle_rate),
         ] {
             if !(v > 0.0 && v.is_finite()) {
@@ -315,7 +316,7 @@ impl ControllerConfig {
                 handover_time: f.balance.handover_time,
                 integrator_leak: f.balance.integrator_leak,
                 max_tracking_error: f.balance.max_tracking_error,
-                height_rate: f.balance.height_rate,
+                com_rate: f.balance.com_rate,
                 angle_rate: f.balance.angle_rate,
                 com_offset: f.balance.com_offset,
                 kp: bkp,
@@ -382,7 +383,10 @@ mod tests {
     #[test]
     fn shipped_config_loads_balance_operator_and_wbc_tables() {
         let c = ControllerConfig::from_file(repo("config/controller.toml")).unwrap();
-        assert_eq!(c.balance.wbc, artemis_wbc::WbcParams::balancing());
+        // Table 4.2-4.3's Balancing column, but for the CoM x-y weight (wbc.toml says why).
+        let mut table = artemis_wbc::WbcParams::balancing();
+        table.com.weight = [100.0; 3];
+        assert_eq!(c.balance.wbc, table);
         assert!(c.balance.kp.iter().all(|k| *k > 0.0));
         assert!(c.operator.com_height[0] < c.operator.com_height[1]);
     }
@@ -390,11 +394,11 @@ mod tests {
     #[test]
     fn bad_balance_and_operator_values_name_their_key() {
         let text = std::fs::read_to_string(repo("config/controller.toml")).unwrap();
-        let bad = text.replace("height_rate = 0.1", "height_rate = -1.0");
+        let bad = text.replace("com_rate = 0.05", "com_rate = -1.0");
         let e = ControllerConfig::parse(&bad, "c.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("balance.height_rate"), "{e}");
+        assert!(e.contains("balance.com_rate"), "{e}");
         let bad = text.replace("com_height = [0.70, 0.86]", "com_height = [0.9, 0.7]");
         let e = ControllerConfig::parse(&bad, "c.toml")
             .unwrap_err()
