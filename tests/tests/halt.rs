@@ -23,7 +23,10 @@ fn run_with_fault(
         "artemis-safety",
         &["--config", "config/safety.toml", "--lockstep"],
     );
-    s.spawn("controller", "artemis-controller", controller_args);
+    // In lockstep the controller waits for the plan of its own tick (deterministic).
+    let mut ctl = vec!["--lockstep"];
+    ctl.extend_from_slice(controller_args);
+    s.spawn("controller", "artemis-controller", &ctl);
     let end_s = end.to_string();
     s.spawn("sim", "artemis-sim", &["--lockstep", "--max-ticks", &end_s]);
     let mut rec = Record::default();

@@ -19,7 +19,10 @@ fn run(tag: &str, controller: &[&str], sim: &[&str], end: u64) -> (Stack, Record
         "artemis-safety",
         &["--config", "config/safety.toml", "--lockstep"],
     );
-    s.spawn("controller", "artemis-controller", controller);
+    // In lockstep the controller waits for the plan of its own tick (deterministic).
+    let mut ctl = vec!["--lockstep"];
+    ctl.extend_from_slice(controller);
+    s.spawn("controller", "artemis-controller", &ctl);
     let end_s = end.to_string();
     let mut args = vec!["--lockstep", "--max-ticks", end_s.as_str()];
     args.extend_from_slice(sim);
@@ -209,7 +212,7 @@ fn a_shove_on_the_torso_halts_on_the_imu() {
         "artemis-safety",
         &["--config", "config/safety.toml", "--lockstep"],
     );
-    s.spawn("controller", "artemis-controller", &[]);
+    s.spawn("controller", "artemis-controller", &["--lockstep"]);
     let mut push = s.bus.publisher::<artemis_msgs::SimPush>().unwrap();
     let end_s = end.to_string();
     s.spawn("sim", "artemis-sim", &["--lockstep", "--max-ticks", &end_s]);

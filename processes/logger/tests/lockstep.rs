@@ -115,7 +115,7 @@ fn run(strict: bool) {
         ),
         spawn(
             sibling("artemis-controller", "artemis-controller-process"),
-            &[],
+            &["--lockstep"],
             "controller.log",
         ),
     ]);
