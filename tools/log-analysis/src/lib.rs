@@ -79,7 +79,8 @@ pub struct Tick {
     pub contact: Option<[bool; 2]>,
     /// Operator command `(vx, vy, yaw_rate)` in force, if any was logged.
     pub command: Option<[f64; 3]>,
-    /// The whole-body controller's CoM target of this tick, if it reported one (non-zero).
+    /// The whole-body controller's CoM target of this tick, if it reported one (non-zero);
+    /// with a ground-truth base, moved into the true world by the base position error.
     pub com_target: Option<[f64; 3]>,
     /// `(τ_ff, τ_applied)`: the feed-forward torque of the command applied in the step that
     /// led to this tick (computed from tick − 1) and the torque the sim applied in that step.
@@ -94,6 +95,9 @@ pub struct Run {
     pub ticks: Vec<Tick>,
     /// Where [`Tick::base`] came from.
     pub base_source: BaseSource,
+    /// `(solve time [s], iterations)` of every whole-body QP the controller reported, one per
+    /// 500 Hz step (statuses repeat a plan's figures until the next one).
+    pub wbc_solves: Vec<(f64, u32)>,
 }
 
 fn arr<const N: usize>(v: &Value) -> [f64; N] {
@@ -158,6 +162,18 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
     let mut command = None;
     let (mut base, mut contact) = (None, None);
     let mut ticks = Vec::with_capacity(js.len());
+    let mut statuses: Vec<&Value> = cs.values().collect();
+    statuses.sort_by_key(|c| c["tick"].as_u64().unwrap_or(0));
+    let mut wbc_solves = Vec::new();
+    let mut last_count = 0;
+    for c in statuses {
+        let count = c["wbc_solves"].as_u64().unwrap_or(0);
+        if count > last_count {
+            let t = c["wbc_solve_time_ns"].as_u64().unwrap_or(0) as f64 * 1e-9;
+            wbc_solves.push((t, c["wbc_iterations"].as_u64().unwrap_or(0) as u32));
+        }
+        last_count = count;
+    }
     for (log_time, v) in &js {
         let seq = v["seq"].as_u64().unwrap_or(0);
         while next_op < ops.len() && ops[next_op].0 <= *log_time {
@@ -186,9 +202,21 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             let b = |i: usize| c["contact"][i].as_u64().unwrap_or(0) != 0;
             contact = Some([b(0), b(1)]);
         }
+        // The target is in the estimator's world, whose position drifts (it is unobservable,
+        // Section 4.1); against ground truth it is moved by the base position error.
         let com_target = cs.get(&seq).and_then(|c| {
-            let t: [f64; 3] = arr(&c["com_target"]);
-            (t.iter().all(|x| x.is_finite()) && t != [0.0; 3]).then_some(t)
+            let mut t: [f64; 3] = arr(&c["com_target"]);
+            if t == [0.0; 3] || !t.iter().all(|x| x.is_finite()) {
+                return None;
+            }
+            if let (BaseSource::GroundTruth, Some(g)) = (base_source, gt.get(&seq)) {
+                let (pt, pe): ([f64; 3], [f64; 3]) =
+                    (arr(&g["base_position"]), arr(&c["base_position"]));
+                for k in 0..3 {
+                    t[k] += pt[k] - pe[k];
+                }
+            }
+            Some(t)
         });
         // The sim applies the command of tick k − 1 during the step to tick k; a command in
         // Command mode (1) that the sim applied as such (applied_mode 1).
@@ -216,7 +244,11 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             torques,
         });
     }
-    Ok(Run { ticks, base_source })
+    Ok(Run {
+        ticks,
+        base_source,
+        wbc_solves,
+    })
 }
 
 /// Options of [`analyze`].
@@ -284,6 +316,10 @@ pub struct Report {
     /// Σ|τ_applied|` over joints and the ticks with a WBC CoM target (Section 4.3.1.2: the
     /// PD feedback is below 5 % on ARTEMIS). `None` without such ticks.
     pub feedforward_share: Option<f64>,
+    /// Whole-body QP solve times, s, one per solve ([`Run::wbc_solves`]).
+    pub wbc_solve_time: Vec<f64>,
+    /// Interior-point iterations per solve.
+    pub wbc_iterations: Vec<u32>,
     /// Estimated contact per foot (controller), if logged.
     pub contact_est: Option<[Vec<bool>; 2]>,
     /// Force-sensor contact per foot.
@@ -399,6 +435,8 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
         r.contact_est = Some(est);
     }
     r.feedforward_share = (applied_abs > 0.0).then(|| 1.0 - pd_abs / applied_abs);
+    r.wbc_solve_time = run.wbc_solves.iter().map(|s| s.0).collect();
+    r.wbc_iterations = run.wbc_solves.iter().map(|s| s.1).collect();
     r.com_vz = metrics::derivative(&r.t, &r.com_z);
     r.cot_window = metrics::windowed_cot(
         &r.t,
@@ -493,6 +531,23 @@ impl Report {
             "PGM over the whole run (RMS over time and joints): {}\n",
             fmt(self.pgm_run)
         );
+        if !self.wbc_solve_time.is_empty() {
+            let q = |v: &[f64], p: f64| {
+                let mut v = v.to_vec();
+                v.sort_by(f64::total_cmp);
+                v[((v.len() - 1) as f64 * p).round() as usize]
+            };
+            let it: Vec<f64> = self.wbc_iterations.iter().map(|&i| i as f64).collect();
+            s += &format!(
+                "whole-body QP: {} solves, solve time median {:.0} us, p99 {:.0} us, max {:.0} us; iterations median {:.0}, max {:.0}\n",
+                self.wbc_solve_time.len(),
+                1e6 * q(&self.wbc_solve_time, 0.5),
+                1e6 * q(&self.wbc_solve_time, 0.99),
+                1e6 * q(&self.wbc_solve_time, 1.0),
+                q(&it, 0.5),
+                q(&it, 1.0)
+            );
+        }
         let wbc_ticks = self.com_error_xy.iter().filter(|x| x.is_finite()).count();
         s += &format!(
             "whole-body control: {} ticks with a CoM target; feed-forward share of the applied torque {}\n",

@@ -270,8 +270,15 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
         cs.header.seq = k;
         cs.header.stamp_ns = stamp;
         cs.tick = k;
+        // The estimate agrees with ground truth here (no drift to move the target by).
+        cs.base_position = [0.0, 0.0, 1.0];
         if k > 1000 {
             cs.com_target = target;
+            // A QP every second tick: 200 us and 8 iterations, 400 us and 12 on every tenth.
+            cs.wbc_solves = (k - 1000).div_ceil(2);
+            let slow = cs.wbc_solves % 10 == 0;
+            cs.wbc_solve_time_ns = if slow { 400_000 } else { 200_000 };
+            cs.wbc_iterations = if slow { 12 } else { 8 };
         }
         w.controller_status(&cs).unwrap();
         let mut c = JointCommand::default();
@@ -318,5 +325,11 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
         r.table()
             .contains("feed-forward share of the applied torque 90.0 %")
     );
+    // One figure per solve, not per status.
+    assert_eq!(r.wbc_solve_time.len(), 500);
+    assert_eq!(r.wbc_iterations.iter().filter(|&&i| i == 12).count(), 50);
+    let expected =
+        "500 solves, solve time median 200 us, p99 400 us, max 400 us; iterations median 8, max 12";
+    assert!(r.table().contains(expected), "{}", r.table());
     let _ = std::fs::remove_file(path);
 }
