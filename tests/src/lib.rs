@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, BusConfig, Subscriber};
-use artemis_msgs::{ControllerStatus, SafetyStatus, SimGroundTruth};
+use artemis_msgs::{ControllerStatus, JointState, SafetyStatus, SimGroundTruth};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -44,6 +44,8 @@ pub struct Record {
     pub safety: Vec<SafetyStatus>,
     /// Controller statuses.
     pub controller: Vec<ControllerStatus>,
+    /// Joint states (only after [`Stack::record_joints`]).
+    pub joints: Vec<JointState>,
 }
 
 /// A process of the stack under test.
@@ -68,6 +70,8 @@ pub struct Stack {
     pub safety: Subscriber<SafetyStatus>,
     /// Controller status.
     pub controller: Subscriber<ControllerStatus>,
+    /// Joint states, once a test asks for them ([`Stack::record_joints`]).
+    pub joints: Option<Subscriber<JointState>>,
     log_dir: PathBuf,
 }
 
@@ -91,8 +95,18 @@ impl Stack {
             truth,
             safety,
             controller,
+            joints: None,
             log_dir,
         }
+    }
+
+    /// Also record joint states in [`Stack::run_until`] (kinematics on ground truth).
+    pub fn record_joints(&mut self) {
+        self.joints = Some(
+            self.bus
+                .subscriber::<JointState>()
+                .expect("joint state sub"),
+        );
     }
 
     /// Starts binary `bin` with `args` as process `name`; stderr and stdout go to a log file.
@@ -165,6 +179,11 @@ impl Stack {
             }
             while let Ok(Some(c)) = self.controller.receive() {
                 rec.controller.push(c);
+            }
+            if let Some(js) = self.joints.as_mut() {
+                while let Ok(Some(j)) = js.receive() {
+                    rec.joints.push(j);
+                }
             }
             while let Ok(Some(t)) = self.truth.receive() {
                 rec.truth.push(t);

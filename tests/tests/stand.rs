@@ -1,4 +1,4 @@
-//! The process set stands the robot in lockstep MuJoCo (issue 3).
+//! The process set stands the robot in lockstep MuJoCo (issue 3) and hands over to BALANCE.
 
 use std::time::Duration;
 
@@ -35,8 +35,25 @@ fn robot_stands_for_ten_seconds_without_a_safety_trip() {
         "too few safety statuses: {}",
         rec.safety.len()
     );
+    // STAND first, then (config/controller.toml `[balance] auto`) BALANCE, the default.
+    let first = rec
+        .controller
+        .iter()
+        .find(|c| c.state() != Ok(FsmState::Passive))
+        .expect("controller status");
+    assert_eq!(
+        first.state(),
+        Ok(FsmState::Stand),
+        "{}",
+        s.log("controller")
+    );
     let ctl = rec.controller.last().expect("controller status");
-    assert_eq!(ctl.state(), Ok(FsmState::Stand), "{}", s.log("controller"));
+    assert_eq!(
+        ctl.state(),
+        Ok(FsmState::Balance),
+        "{}",
+        s.log("controller")
+    );
     // The sim applied the controller's commands, never damping.
     assert!(
         rec.truth.iter().all(|t| t.fallback_damping_ticks == 0),
