@@ -135,7 +135,7 @@ pub struct PlanInput {
 /// WBC figures of one 500 Hz step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WbcReport {
-    /// Solve time, s (clarabel's own timer).
+    /// Solve time, s (wall clock around clarabel's `solve`).
     pub solve_time: f64,
     /// Interior-point iterations.
     pub iterations: u32,

@@ -25,7 +25,7 @@ pub struct SolveInfo {
     pub status: SolverStatus,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Solve time reported by clarabel, s.
+    /// Wall-clock time of clarabel's `solve` (update and gather not included), s.
     pub solve_time: f64,
 }
 
@@ -241,12 +241,15 @@ impl FixedQp {
         let Some(s) = self.solver.as_mut() else {
             return Err(QpError::Setup("no solver".into()));
         };
+        // Timed here: clarabel's own `solve_time` adds its one-off setup time to every solve.
+        let t0 = std::time::Instant::now();
         s.solve();
+        let solve_time = t0.elapsed().as_secs_f64();
         let sol = &s.solution;
         let info = SolveInfo {
             status: sol.status,
             iterations: sol.iterations,
-            solve_time: sol.solve_time,
+            solve_time,
         };
         if usable(sol.status) && sol.x.iter().all(|v| v.is_finite()) {
             self.x.copy_from_slice(&sol.x);

@@ -95,9 +95,35 @@ pub struct Run {
     pub ticks: Vec<Tick>,
     /// Where [`Tick::base`] came from.
     pub base_source: BaseSource,
-    /// `(solve time [s], iterations)` of every whole-body QP the controller reported, one per
-    /// 500 Hz step (statuses repeat a plan's figures until the next one).
-    pub wbc_solves: Vec<(f64, u32)>,
+    /// `(tick, solve time [s], iterations)` of every whole-body QP the controller reported,
+    /// one per 500 Hz step (statuses repeat a plan's figures until the next one).
+    pub wbc_solves: Vec<(u64, f64, u32)>,
+}
+
+impl Run {
+    /// The part of the run with robot time in `[from, to]` s.
+    pub fn window(&self, from: f64, to: f64) -> Run {
+        let ticks: Vec<Tick> = self
+            .ticks
+            .iter()
+            .filter(|t| t.t >= from && t.t <= to)
+            .cloned()
+            .collect();
+        let (lo, hi) = match (ticks.first(), ticks.last()) {
+            (Some(a), Some(b)) => (a.seq, b.seq),
+            _ => (1, 0),
+        };
+        Run {
+            wbc_solves: self
+                .wbc_solves
+                .iter()
+                .filter(|s| (lo..=hi).contains(&s.0))
+                .copied()
+                .collect(),
+            ticks,
+            base_source: self.base_source,
+        }
+    }
 }
 
 fn arr<const N: usize>(v: &Value) -> [f64; N] {
@@ -170,7 +196,11 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
         let count = c["wbc_solves"].as_u64().unwrap_or(0);
         if count > last_count {
             let t = c["wbc_solve_time_ns"].as_u64().unwrap_or(0) as f64 * 1e-9;
-            wbc_solves.push((t, c["wbc_iterations"].as_u64().unwrap_or(0) as u32));
+            wbc_solves.push((
+                c["tick"].as_u64().unwrap_or(0),
+                t,
+                c["wbc_iterations"].as_u64().unwrap_or(0) as u32,
+            ));
         }
         last_count = count;
     }
@@ -435,8 +465,8 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
         r.contact_est = Some(est);
     }
     r.feedforward_share = (applied_abs > 0.0).then(|| 1.0 - pd_abs / applied_abs);
-    r.wbc_solve_time = run.wbc_solves.iter().map(|s| s.0).collect();
-    r.wbc_iterations = run.wbc_solves.iter().map(|s| s.1).collect();
+    r.wbc_solve_time = run.wbc_solves.iter().map(|s| s.1).collect();
+    r.wbc_iterations = run.wbc_solves.iter().map(|s| s.2).collect();
     r.com_vz = metrics::derivative(&r.t, &r.com_z);
     r.cot_window = metrics::windowed_cot(
         &r.t,

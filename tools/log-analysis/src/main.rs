@@ -1,14 +1,14 @@
 //! `artemis-analyze`: the Chapter 4 measures of an artemis-logger MCAP file.
 //!
-//! Usage: `artemis-analyze LOG.mcap [--out DIR] [--signed-power] [--cot-window S] [--v-min V]
-//! [--contact-force N]` prints the summary table and writes `DIR/series.csv` (and PNG plots);
+//! Usage: `artemis-analyze LOG.mcap [--out DIR] [--from S] [--to S] [--signed-power]
+//! [--cot-window S] [--v-min V] [--contact-force N]` prints the summary table and writes `DIR/series.csv` (and PNG plots);
 //! `artemis-analyze recover IN.mcap OUT.mcap` rewrites a log cut short by SIGKILL.
 
 use artemis_log_analysis::{Options, analyze, extract};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: artemis-analyze LOG.mcap [--out DIR] [--signed-power] [--cot-window S] [--v-min V] [--contact-force N] [--urdf PATH]\n       artemis-analyze recover IN.mcap OUT.mcap";
+const USAGE: &str = "usage: artemis-analyze LOG.mcap [--out DIR] [--from S] [--to S] [--signed-power] [--cot-window S] [--v-min V] [--contact-force N] [--urdf PATH]\n       artemis-analyze recover IN.mcap OUT.mcap";
 
 fn run() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -31,6 +31,7 @@ fn run() -> Result<(), String> {
     let mut out = None;
     let mut urdf = None;
     let mut o = Options::default();
+    let (mut from, mut to) = (0.0, f64::INFINITY);
     let mut it = args.into_iter();
     while let Some(a) = it.next() {
         let mut value = |n: &str| it.next().ok_or_else(|| format!("{n} needs a value"));
@@ -43,6 +44,8 @@ fn run() -> Result<(), String> {
         match a.as_str() {
             "--out" => out = Some(PathBuf::from(value("--out")?)),
             "--urdf" => urdf = Some(PathBuf::from(value("--urdf")?)),
+            "--from" => from = num("--from", value("--from")?)?,
+            "--to" => to = num("--to", value("--to")?)?,
             "--signed-power" => o.signed_power = true,
             "--cot-window" => o.cot_window = num("--cot-window", value("--cot-window")?)?,
             "--v-min" => o.v_min = num("--v-min", value("--v-min")?)?,
@@ -71,7 +74,19 @@ fn run() -> Result<(), String> {
         None => artemis_model::load_default(),
     }
     .map_err(|e| e.to_string())?;
-    let run = extract(&log).map_err(|e| e.to_string())?;
+    if from >= to {
+        return Err(format!("--from {from} must be before --to {to}"));
+    }
+    let mut run = extract(&log).map_err(|e| e.to_string())?;
+    if from > 0.0 || to.is_finite() {
+        run = run.window(from, to);
+        if run.ticks.is_empty() {
+            return Err(format!(
+                "no joint states between {from} s and {to} s of robot time in {}",
+                input.display()
+            ));
+        }
+    }
     let report = analyze(&run, &model, &o).map_err(|e| e.to_string())?;
     say(&report.table());
     if let Some(dir) = out {

@@ -331,5 +331,10 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
     let expected =
         "500 solves, solve time median 200 us, p99 400 us, max 400 us; iterations median 8, max 12";
     assert!(r.table().contains(expected), "{}", r.table());
+    // A window keeps its own ticks and solves: robot time 1.5-2.0 s.
+    let w = run.window(1.5, 2.0);
+    assert_eq!(w.ticks.len(), 501);
+    assert_eq!(w.wbc_solves.len(), 250, "a solve on every odd tick 1501..1999");
+    assert!(run.window(5.0, 6.0).ticks.is_empty());
     let _ = std::fs::remove_file(path);
 }

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# A logged lockstep BALANCE run for docs/LOCOMOTION.md, then its analysis.
+#
+# The `sim-logged` profile in lockstep (sim with CV7 IMU noise, safety, controller with the
+# estimate in the loop, MCAP logger), driven the way an operator would with `artemis command`
+# and pushes at the pelvis (`artemis-bus-probe push`), at these sim times:
+#   ~1.5 s  STAND hands over to BALANCE (auto)
+#   10 s    body pitch 0.1 rad      15 s  CoM 3 cm lower      20 s  back to the start set-point
+#   24, 28, 32, 36 s   65 N x 0.1 s pushes forward, backward, left, right
+#   40 s    stop; the log is written to LOG (default logs/balance.mcap) and analysed into
+#           LOG's folder (`artemis-analyze LOG --out DIR`; `--from S --to S` analyses one phase).
+# Usage: tools/balance-run.sh [LOG]      (needs `cargo build --release --bins`)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+log="${1:-logs/balance.mcap}"
+mkdir -p logs "$(dirname "$log")"
+run="$(mktemp -d)"
+export ARTEMIS_IOX_PREFIX="balrun$$_"
+sup=(target/release/artemis --run-dir "$run")
+probe=(target/release/artemis-bus-probe)
+
+"${sup[@]}" up --lockstep --profile sim-logged --quiet >"$run/up.log" 2>&1 &
+up_pid=$!
+trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
+
+tick() {
+    "${sup[@]}" status --json 2>/dev/null |
+        python3 -c 'import json,sys
+try: print((json.load(sys.stdin).get("robot") or {}).get("joint_state_tick") or 0)
+except Exception: print(0)'
+}
+at() { # wait for sim tick $1 (1 tick = 1 ms of sim time)
+    while (($(tick) < $1)); do sleep 0.02; done
+}
+
+at 1
+echo "balance-run: process set up (log: $log)"
+at 10000
+"${sup[@]}" command --pitch 0.1 >/dev/null
+at 15000
+"${sup[@]}" command --pitch 0 >/dev/null
+# The height BALANCE holds: its CoM target over the support points, which lie on the floor
+# (z = 0 in the estimate's world within a millimetre).
+height=$("${sup[@]}" status --json | python3 -c 'import json,sys
+print(round(json.load(sys.stdin)["robot"]["setpoint"]["com_target"][2], 4))')
+"${sup[@]}" command --height "$(python3 -c "print(round($height - 0.03, 4))")" >/dev/null
+at 20000
+"${sup[@]}" command --height "$height" >/dev/null
+for push in "24000 65 0" "28000 -65 0" "32000 0 65" "36000 0 -65"; do
+    read -r t fx fy <<<"$push"
+    at "$t"
+    "${probe[@]}" push body "$fx" "$fy" 0 0.1 >/dev/null
+done
+at 40000
+"${sup[@]}" status
+"${sup[@]}" down >/dev/null
+wait "$up_pid" || true
+trap - EXIT
+if [[ "$log" != logs/sim.mcap ]]; then
+    mv logs/sim.mcap "$log"
+fi
+out="$(dirname "$log")/$(basename "$log" .mcap)-analysis"
+target/release/artemis-analyze "$log" --out "$out"
