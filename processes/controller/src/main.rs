@@ -387,6 +387,7 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
     status.wbc_fallback_active = u8::from(st.fallback_active);
     status.wbc_solve_time_max_ns = (st.solve_time_max * 1e9) as u64;
     status.wbc_deadline_misses = st.deadline_misses;
+    status.plan_time_ns = c.plan().map_or(0, |p| (p.step_time * 1e9) as u64);
     match c.plan().and_then(|p| p.wbc) {
         Some(w) => {
             status.wbc_solve_time_ns = (w.solve_time * 1e9) as u64;

@@ -162,6 +162,8 @@ pub struct Plan {
     pub wbc: Option<WbcReport>,
     /// The state estimate after this step.
     pub estimate: Option<artemis_estimation::StateEstimate>,
+    /// Compute time of this step (estimation, model quantities, QP), s.
+    pub step_time: f64,
 }
 
 /// Estimation and whole-body control: the 500 Hz part of the controller.
@@ -190,6 +192,13 @@ impl Planner {
 
     /// One 500 Hz step (Pseudocode 4, steps 1 and 7 for BALANCE).
     pub fn step(&mut self, p: &PlanInput) -> Plan {
+        let t0 = std::time::Instant::now();
+        let mut plan = self.plan(p);
+        plan.step_time = t0.elapsed().as_secs_f64();
+        plan
+    }
+
+    fn plan(&mut self, p: &PlanInput) -> Plan {
         let inp = &p.inputs;
         if let (Some(est), Some(s)) = (self.estimator.as_mut(), inp.sensors.as_ref()) {
             // On bad input the estimator keeps its previous estimate; control goes on.
@@ -222,6 +231,7 @@ impl Planner {
             fallback: false,
             wbc: None,
             estimate,
+            step_time: 0.0,
         };
         if p.state != FsmState::Balance {
             self.balance.reset();

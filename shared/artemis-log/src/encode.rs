@@ -374,6 +374,11 @@ impl LogMessage for ControllerStatus {
             self.wbc_deadline_misses,
         );
         v.u64(
+            "plan_time_ns",
+            "compute time of the last 500 Hz step (estimation, model quantities, QP), ns",
+            self.plan_time_ns,
+        );
+        v.u64(
             "wbc_iterations",
             "interior-point iterations of the last whole-body QP",
             self.wbc_iterations as u64,

@@ -411,6 +411,8 @@ message! {
         pub wbc_fallbacks: u64,
         /// 500 Hz steps that missed their deadline since start.
         pub wbc_deadline_misses: u64,
+        /// Compute time of the last 500 Hz step (estimation, model quantities, QP), ns.
+        pub plan_time_ns: u64,
         /// Interior-point iterations of the last whole-body QP.
         pub wbc_iterations: u32,
         /// [`SetpointField`] bits of the set-point fields the controller clamped (latest
@@ -788,7 +790,7 @@ const _: () = {
     assert!(size_of::<ImuSample>() == H + 8 + 80);
     assert!(size_of::<JointCommand>() == H + 8 + 5 * J + 8);
     assert!(size_of::<SafetyStatus>() == H + 48 + 8 + 64);
-    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 40 + 8 + 8);
+    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 48 + 8 + 8);
     assert!(size_of::<OperatorCommand>() == H + 64 + 8);
     assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 8);
     assert!(size_of::<SimPush>() == H + 32 + 32);

@@ -95,9 +95,10 @@ pub struct Run {
     pub ticks: Vec<Tick>,
     /// Where [`Tick::base`] came from.
     pub base_source: BaseSource,
-    /// `(tick, solve time [s], iterations)` of every whole-body QP the controller reported,
-    /// one per 500 Hz step (statuses repeat a plan's figures until the next one).
-    pub wbc_solves: Vec<(u64, f64, u32)>,
+    /// `(tick, solve time [s], iterations, 500 Hz step time [s])` of every whole-body QP the
+    /// controller reported, one per 500 Hz step (statuses repeat a plan's figures until the
+    /// next one). The step time covers estimation, model quantities and the QP.
+    pub wbc_solves: Vec<(u64, f64, u32, f64)>,
 }
 
 impl Run {
@@ -200,6 +201,7 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
                 c["tick"].as_u64().unwrap_or(0),
                 t,
                 c["wbc_iterations"].as_u64().unwrap_or(0) as u32,
+                c["plan_time_ns"].as_u64().unwrap_or(0) as f64 * 1e-9,
             ));
         }
         last_count = count;
@@ -350,6 +352,8 @@ pub struct Report {
     pub wbc_solve_time: Vec<f64>,
     /// Interior-point iterations per solve.
     pub wbc_iterations: Vec<u32>,
+    /// Compute time of the 500 Hz step of each solve (estimation, model quantities, QP), s.
+    pub plan_time: Vec<f64>,
     /// Estimated contact per foot (controller), if logged.
     pub contact_est: Option<[Vec<bool>; 2]>,
     /// Force-sensor contact per foot.
@@ -467,6 +471,7 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
     r.feedforward_share = (applied_abs > 0.0).then(|| 1.0 - pd_abs / applied_abs);
     r.wbc_solve_time = run.wbc_solves.iter().map(|s| s.1).collect();
     r.wbc_iterations = run.wbc_solves.iter().map(|s| s.2).collect();
+    r.plan_time = run.wbc_solves.iter().map(|s| s.3).collect();
     r.com_vz = metrics::derivative(&r.t, &r.com_z);
     r.cot_window = metrics::windowed_cot(
         &r.t,
@@ -576,6 +581,12 @@ impl Report {
                 1e6 * q(&self.wbc_solve_time, 1.0),
                 q(&it, 0.5),
                 q(&it, 1.0)
+            );
+            s += &format!(
+                "500 Hz step (estimation, model quantities, QP): median {:.0} us, p99 {:.0} us, max {:.0} us\n",
+                1e6 * q(&self.plan_time, 0.5),
+                1e6 * q(&self.plan_time, 0.99),
+                1e6 * q(&self.plan_time, 1.0)
             );
         }
         let wbc_ticks = self.com_error_xy.iter().filter(|x| x.is_finite()).count();

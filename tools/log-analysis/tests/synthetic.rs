@@ -279,6 +279,7 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
             let slow = cs.wbc_solves % 10 == 0;
             cs.wbc_solve_time_ns = if slow { 400_000 } else { 200_000 };
             cs.wbc_iterations = if slow { 12 } else { 8 };
+            cs.plan_time_ns = cs.wbc_solve_time_ns + 50_000;
         }
         w.controller_status(&cs).unwrap();
         let mut c = JointCommand::default();
@@ -331,10 +332,21 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
     let expected =
         "500 solves, solve time median 200 us, p99 400 us, max 400 us; iterations median 8, max 12";
     assert!(r.table().contains(expected), "{}", r.table());
+    assert!(
+        r.table().contains(
+            "500 Hz step (estimation, model quantities, QP): median 250 us, p99 450 us, max 450 us"
+        ),
+        "{}",
+        r.table()
+    );
     // A window keeps its own ticks and solves: robot time 1.5-2.0 s.
     let w = run.window(1.5, 2.0);
     assert_eq!(w.ticks.len(), 501);
-    assert_eq!(w.wbc_solves.len(), 250, "a solve on every odd tick 1501..1999");
+    assert_eq!(
+        w.wbc_solves.len(),
+        250,
+        "a solve on every odd tick 1501..1999"
+    );
     assert!(run.window(5.0, 6.0).ticks.is_empty());
     let _ = std::fs::remove_file(path);
 }
