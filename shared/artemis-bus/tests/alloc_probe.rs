@@ -1,31 +1,16 @@
 //! What allocates on the hot path. Our wrappers add nothing; iceoryx2 0.10 itself allocates one
 //! small `Arc` per loaned sample (`ChunkMutSharedState::new`), i.e. one per publish.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::time::Duration;
 
 use artemis_bus::{Bus, BusConfig};
 use artemis_msgs::JointState;
 
-struct Counting;
-thread_local! { static ALLOCS: Cell<u64> = const { Cell::new(0) }; }
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 fn count(f: impl FnOnce()) -> u64 {
-    let a = ALLOCS.with(|c| c.get());
-    f();
-    ALLOCS.with(|c| c.get()) - a
+    artemis_alloc_count::count(f).1
 }
 
 #[test]

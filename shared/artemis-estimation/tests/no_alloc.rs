@@ -3,36 +3,11 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
 use artemis_estimation::{EstimationConfig, EstimatorInput, StateEstimator};
 use artemis_joints::N_JOINTS;
 
-struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 #[test]
 fn estimator_update_does_not_allocate() {
@@ -65,7 +40,7 @@ fn estimator_update_does_not_allocate() {
     for k in 0..10 {
         run(k, &mut est);
     }
-    COUNTING.store(true, Ordering::Relaxed);
+    let before = artemis_alloc_count::allocations();
     let mut changes = 0;
     let mut prev = [false; 4];
     for k in 10..1010 {
@@ -75,14 +50,10 @@ fn estimator_update_does_not_allocate() {
             prev = c;
         }
     }
-    COUNTING.store(false, Ordering::Relaxed);
+    let allocs = artemis_alloc_count::allocations() - before;
     assert!(
         changes > 10,
         "contacts must change during the run ({changes})"
     );
-    assert_eq!(
-        ALLOCS.load(Ordering::Relaxed),
-        0,
-        "allocations in 1000 estimator ticks"
-    );
+    assert_eq!(allocs, 0, "allocations in 1000 estimator ticks");
 }

@@ -1,29 +1,9 @@
 //! Per-tick calls must not allocate (style-anchors.md §1, Pinocchio's `test_crba_malloc`).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use artemis_model::*;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 #[test]
 fn hot_calls_do_not_allocate() {
@@ -39,7 +19,7 @@ fn hot_calls_do_not_allocate() {
     let mut q_out = q.clone();
     frames_forward_kinematics(&m, &mut d, &q);
     let target = d.o_mf[sole];
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = artemis_alloc_count::allocations();
     for _ in 0..10 {
         frames_forward_kinematics(&m, &mut d, &q);
         forward_kinematics(&m, &mut d, &q, Some(&v));
@@ -64,7 +44,7 @@ fn hot_calls_do_not_allocate() {
             &IkSettings::default(),
         );
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = artemis_alloc_count::allocations();
     assert_eq!(
         after - before,
         0,

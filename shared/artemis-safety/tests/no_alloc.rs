@@ -5,31 +5,9 @@ use artemis_safety::{
     CommandMode, CommandView, InputTracker, JointLimits, JointStateView, N_JOINTS, SafetyConfig,
     SafetySuite,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    // Count only on the test's own thread: the libtest runner thread may allocate meanwhile.
-    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
 
 #[global_allocator]
-static A: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 #[test]
 fn suite_tick_does_not_allocate() {
@@ -62,8 +40,7 @@ fn suite_tick_does_not_allocate() {
         mode: CommandMode::Command,
         ..Default::default()
     };
-    COUNTING.with(|c| c.set(true));
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = artemis_alloc_count::allocations();
     let mut trips = 0;
     for t in 1..=5000u64 {
         // An actuator fault at 4000 and a folded elbow (forearm into the torso) at 4500.
@@ -89,8 +66,7 @@ fn suite_tick_does_not_allocate() {
             let _ = suite.request_rearm();
         }
     }
-    let after = ALLOCS.load(Ordering::Relaxed);
-    COUNTING.with(|c| c.set(false));
+    let after = artemis_alloc_count::allocations();
     assert!(trips > 0, "the scenario must exercise trips");
     assert_eq!(suite.latch().trip_count(), 4);
     assert_eq!(after - before, 0, "the safety tick allocated");

@@ -3,8 +3,6 @@
 //! iceoryx2 0.10's own, one small `Arc` per published sample (see artemis-bus's
 //! `tests/alloc_probe.rs`), so the count must equal the number of samples sent.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
@@ -15,32 +13,10 @@ use artemis_msgs::{CommandMode, JointCommand, JointState, SafetyState, SafetySta
 use artemis_sim::testing::mini_robot_mjcf;
 use artemis_sim::{MujocoSim, SimConfig, SimMode, SimRunner};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
-fn allocations() -> u64 {
-    ALLOCS.with(|c| c.get())
-}
+use artemis_alloc_count::allocations;
 
 #[test]
 fn lockstep_ticks_do_not_allocate() {

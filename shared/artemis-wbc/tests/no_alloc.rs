@@ -6,36 +6,11 @@
 //! drops the nested "IP iteration" map, and the first sub-timer of the next solve allocates it
 //! anew. One test per binary, so the counting allocator sees only this work.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
 use artemis_model::spatial::Vec3;
 use artemis_wbc::{Ref3, SolverSettings, Wbc, WbcInput, WbcParams};
 
-struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 #[test]
 fn steady_solves_do_not_allocate() {
@@ -75,25 +50,20 @@ fn steady_solves_do_not_allocate() {
     };
     solve(&mut wbc, &q, &v, [true; 4]);
     // The model quantities alone: nothing.
-    COUNTING.store(true, Ordering::Relaxed);
-    for _ in 0..5 {
-        wbc.update_model(&model, &q, &v);
-    }
-    COUNTING.store(false, Ordering::Relaxed);
-    assert_eq!(
-        ALLOCS.load(Ordering::Relaxed),
-        0,
-        "allocations in update_model"
-    );
-    COUNTING.store(true, Ordering::Relaxed);
+    let ((), n) = artemis_alloc_count::count(|| {
+        for _ in 0..5 {
+            wbc.update_model(&model, &q, &v);
+        }
+    });
+    assert_eq!(n, 0, "allocations in update_model");
+    let before = artemis_alloc_count::allocations();
     for k in 0..20 {
         v[6 + k % 20] = 0.01 * k as f64;
         let contact = [true, k % 3 != 0, true, k % 5 != 0];
         solve(&mut wbc, &q, &v, contact);
     }
-    COUNTING.store(false, Ordering::Relaxed);
     // Whole solves: clarabel's one timer map per solve, and nothing else.
-    let n = ALLOCS.load(Ordering::Relaxed);
+    let n = artemis_alloc_count::allocations() - before;
     assert!(
         n <= 20,
         "{n} allocations in 20 steady solves (clarabel's timers make 20)"
