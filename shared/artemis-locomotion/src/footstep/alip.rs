@@ -1,0 +1,211 @@
+//! The angular-momentum footstep planner on the ALIP model (Section 3.2.3.1, Eqs. 3.8–3.32).
+//!
+//! State: the CoM `p` relative to the stance contact and the angular momentum `L` about it
+//! (Eq. 3.8: `L = L_G + m·p × ṗ`). At constant height `h` and zero ankle torque, Eq. 3.19 is
+//! linear with the closed form `A(Δt)` of Eq. 3.21. The planner:
+//! 1. predicts `L` at the coming touchdown (Eqs. 3.22–3.23);
+//! 2. carries `L` through the impact unchanged (Eqs. 3.25–3.26);
+//! 3. chooses the foot position so that `L` at the end of the next step is the desired one
+//!    (Eqs. 3.29–3.32): `L_y^d = m·h·v_x^d` and
+//!    `L_x^d = −m·h·v_y^d ∓ ½·m·h·W·ω·sinh(ωT)/(1 + cosh(ωT))`, negative when the current stance
+//!    foot is the left one.
+//!
+//! Eqs. 3.29–3.32 as printed pair `L_x` with `p_x`; the model (Eq. 3.19, Eq. 3.21) pairs `L_x`
+//! with `p_y` and `L_y` with `p_x`, which is what is implemented.
+
+use super::{FootstepConfig, FootstepInput};
+use crate::GRAVITY;
+
+/// The ALIP state `[p_x, p_y, L_x, L_y]`.
+pub type AlipState = [f64; 4];
+
+/// Eq. 3.21: the state after `dt` from `x` (mass `m`, height `h`).
+pub fn propagate(x: AlipState, m: f64, h: f64, dt: f64) -> AlipState {
+    let w = (GRAVITY / h).sqrt();
+    let (c, s) = ((w * dt).cosh(), (w * dt).sinh());
+    let mhw = m * h * w;
+    [
+        c * x[0] + s / mhw * x[3],
+        c * x[1] - s / mhw * x[2],
+        -mhw * s * x[1] + c * x[2],
+        mhw * s * x[0] + c * x[3],
+    ]
+}
+
+/// Eq. 3.19's right-hand side (zero ankle torque).
+pub fn derivative(x: AlipState, m: f64, h: f64) -> AlipState {
+    [
+        x[3] / (m * h),
+        -x[2] / (m * h),
+        -m * GRAVITY * x[1],
+        m * GRAVITY * x[0],
+    ]
+}
+
+/// Touchdown relative to the stance foot, heading frame. `com`, `vel`: CoM relative to the
+/// stance foot and its velocity, heading frame; `lg`: `L_G` x-y, heading frame.
+pub fn footstep(
+    c: &FootstepConfig,
+    inp: &FootstepInput,
+    com: [f64; 2],
+    vel: [f64; 2],
+    lg: [f64; 2],
+) -> [f64; 2] {
+    let (m, h) = (inp.mass, inp.height.max(0.1));
+    let pz = (inp.com[2] - inp.stance[2]).max(0.1);
+    let vz = inp.com_vel[2];
+    // Eq. 3.8 about the stance contact (heading axes).
+    let lx = lg[0] + m * (com[1] * vz - pz * vel[1]);
+    let ly = lg[1] + m * (pz * vel[0] - com[0] * vz);
+    // Eqs. 3.22–3.23: to the touchdown.
+    let x = propagate(
+        [com[0], com[1], lx, ly],
+        m,
+        h,
+        inp.time_to_touchdown.max(0.0),
+    );
+    // Eqs. 3.25–3.26: L is carried through the impact.
+    let (lx, ly) = (x[2], x[3]);
+    let w = (GRAVITY / h).sqrt();
+    let t = inp.next_step_time.max(1e-3);
+    let (ch, sh) = ((w * t).cosh(), (w * t).sinh());
+    let mhw = m * h * w;
+    // Desired L at the end of the next step. The swing foot is then the stance foot; its
+    // CoM offset is toward the other foot.
+    let sign = if inp.swing_foot == 1 { -1.0 } else { 1.0 };
+    let ly_d = m * h * inp.velocity[0];
+    let lx_d = -m * h * inp.velocity[1] + sign * 0.5 * m * h * c.step_width * w * sh / (1.0 + ch);
+    // Eqs. 3.31–3.32: CoM relative to the new stance foot right after touchdown.
+    let px_plus = (ly_d - ch * ly) / (mhw * sh);
+    let py_plus = (lx_d - ch * lx) / (-mhw * sh);
+    // Foot = CoM at touchdown − that offset.
+    [x[0] - px_plus, x[1] - py_plus]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{FootstepConfig, FootstepInput, PlannerKind};
+    use super::*;
+
+    #[test]
+    fn closed_form_eq_3_21_matches_integrating_eq_3_19() {
+        let (m, h) = (37.0, 0.8);
+        let x0 = [0.05, -0.08, 3.0, -2.0];
+        // RK4 with a fine step.
+        let mut x = x0;
+        let dt = 1e-4;
+        for _ in 0..4000 {
+            let add =
+                |a: AlipState, b: AlipState, s: f64| core::array::from_fn(|i| a[i] + s * b[i]);
+            let k1 = derivative(x, m, h);
+            let k2 = derivative(add(x, k1, dt / 2.0), m, h);
+            let k3 = derivative(add(x, k2, dt / 2.0), m, h);
+            let k4 = derivative(add(x, k3, dt), m, h);
+            x = core::array::from_fn(|i| {
+                x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            });
+        }
+        let y = propagate(x0, m, h, 0.4);
+        for i in 0..4 {
+            assert!(
+                (x[i] - y[i]).abs() < 1e-9 * (1.0 + y[i].abs()),
+                "{i}: {} vs {}",
+                x[i],
+                y[i]
+            );
+        }
+    }
+
+    fn input(swing_foot: usize) -> FootstepInput {
+        FootstepInput {
+            swing_foot,
+            stance: [0.0; 3],
+            com: [0.0, 0.0, 0.8],
+            com_vel: [0.0; 3],
+            angular_momentum: [0.0; 3],
+            mass: 37.0,
+            height: 0.8,
+            time_to_touchdown: 0.0,
+            next_step_time: 0.4,
+            stance_time: 0.4,
+            heading: 0.0,
+            velocity: [0.0; 2],
+        }
+    }
+
+    /// The planned step, then the ALIP through the next step: the planner's promise.
+    fn end_of_next_step(inp: &FootstepInput, com: [f64; 2], vel: [f64; 2]) -> AlipState {
+        let c = FootstepConfig {
+            planner: PlannerKind::Alip,
+            include_centroidal_momentum: false,
+            ..FootstepConfig::default()
+        };
+        let (m, h) = (inp.mass, inp.height);
+        let f = footstep(&c, inp, com, vel, [0.0; 2]);
+        let lx = -m * h * vel[1];
+        let ly = m * h * vel[0];
+        let x = propagate([com[0], com[1], lx, ly], m, h, inp.time_to_touchdown);
+        let x_plus = [x[0] - f[0], x[1] - f[1], x[2], x[3]];
+        propagate(x_plus, m, h, inp.next_step_time)
+    }
+
+    #[test]
+    fn the_step_reaches_the_desired_momentum_at_the_end_of_the_next_step() {
+        let (m, h) = (37.0, 0.8);
+        for swing in 0..2 {
+            for (com, vel, vd, t) in [
+                ([0.0, 0.1], [0.0, -0.2], [0.0, 0.0], 0.2),
+                ([0.05, -0.1], [0.4, 0.3], [0.5, 0.0], 0.1),
+                ([-0.02, 0.0], [-0.3, 0.0], [-0.2, 0.1], 0.3),
+            ] {
+                let mut inp = input(swing);
+                inp.velocity = vd;
+                inp.time_to_touchdown = t;
+                let end = end_of_next_step(&inp, com, vel);
+                let w = (GRAVITY / h).sqrt();
+                let (ch, sh) = ((w * 0.4f64).cosh(), (w * 0.4f64).sinh());
+                let sign = if swing == 1 { -1.0 } else { 1.0 };
+                let lx_d = -m * h * vd[1] + sign * 0.5 * m * h * 0.2 * w * sh / (1.0 + ch);
+                assert!((end[3] - m * h * vd[0]).abs() < 1e-9, "L_y {}", end[3]);
+                assert!((end[2] - lx_d).abs() < 1e-9, "L_x {}", end[2]);
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_gait_is_periodic_with_the_step_width() {
+        // Walking in place from the symmetric state the planner aims for, the feet land
+        // W apart and the state repeats mirrored.
+        let (m, h) = (37.0, 0.8);
+        let c = FootstepConfig {
+            planner: PlannerKind::Alip,
+            include_centroidal_momentum: false,
+            ..FootstepConfig::default()
+        };
+        // Start: stance right (swing left), CoM at +W/2 relative to the right foot, moving
+        // left as much as the periodic orbit needs.
+        let mut x: AlipState = [0.0, 0.1, 0.0, 0.0];
+        let mut swing = 0;
+        let mut feet = vec![];
+        for _ in 0..12 {
+            let mut inp = input(swing);
+            inp.time_to_touchdown = 0.4;
+            let f = footstep(
+                &c,
+                &inp,
+                [x[0], x[1]],
+                [x[3] / (m * h), -x[2] / (m * h)],
+                [0.0; 2],
+            );
+            feet.push(f);
+            let xe = propagate(x, m, h, 0.4);
+            x = [xe[0] - f[0], xe[1] - f[1], xe[2], xe[3]];
+            swing = 1 - swing;
+        }
+        // After the transient the lateral step is ±W with no forward drift.
+        for f in &feet[6..] {
+            assert!((f[1].abs() - 0.2).abs() < 1e-3, "{f:?}");
+            assert!(f[0].abs() < 1e-9);
+        }
+    }
+}
