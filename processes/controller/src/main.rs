@@ -241,6 +241,8 @@ fn run() -> Result<(), String> {
             request: None,
             rearm: false,
             balance_ready: false,
+            walk_ready: false,
+            walk_stopped: false,
         };
         let mut operator = None;
         while let Ok(Some(op)) = op_sub.receive() {

@@ -136,7 +136,9 @@ impl Balance {
             self.height = st.com.z - self.ground_z;
             self.com_ref = st.com;
             self.rpy = [rpy[0], rpy[1], 0.0];
-            self.q_des = p.stand.q_des;
+            // From the measured joints: BALANCE starts after STAND (where they sit on STAND's
+            // references) or after WALK (where STAND's posture is far from the stride).
+            self.q_des = *q;
             self.dq_des = [0.0; N_JOINTS];
             self.last_time = time;
             self.active = true;

@@ -81,6 +81,69 @@ struct BalanceFile {
 struct WbcFile {
     solver: artemis_wbc::SolverSettings,
     balance: artemis_wbc::WbcParams,
+    walk: artemis_wbc::WbcParams,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WalkFile {
+    min_balance_time: f64,
+    start_shift: f64,
+    start_shift_time: f64,
+    stop_speed: f64,
+    stop_margin: f64,
+    settle_steps: u32,
+    height_rate: f64,
+    stride_velocity_gain: f64,
+    max_velocity_correction: f64,
+    commands: artemis_locomotion::commands::CommandConfig,
+    gait: artemis_locomotion::gait::GaitConfig,
+    footstep: artemis_locomotion::footstep::FootstepConfig,
+    swing: artemis_locomotion::swing::SwingConfig,
+    gains: BTreeMap<String, Gains>,
+}
+
+/// WALK parameters (`[walk]` in `config/controller.toml`, WBC weights in `wbc.toml`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkConfig {
+    /// BALANCE runs at least this long before WALK may start [s].
+    pub min_balance_time: f64,
+    /// Before the first lift-off the CoM moves this fraction of the way from the support
+    /// centre toward the first stance foot, so the first step does not start with the CoM
+    /// falling from a full half-width away.
+    pub start_shift: f64,
+    /// Duration of that weight shift [s].
+    pub start_shift_time: f64,
+    /// Stepping stops (on a BALANCE or STAND request) once the commanded and the estimated
+    /// CoM speed are below this [m/s].
+    pub stop_speed: f64,
+    /// While stopping, each step lands this far beyond the capture point, toward the
+    /// outside, and the gait stops at the first touchdown whose capture point lies inside the
+    /// double support by half of it [m].
+    pub stop_margin: f64,
+    /// Steps in place, once slow, before the capture steps that stop the gait.
+    pub settle_steps: u32,
+    /// Rate limit of the nominal CoM height (height commands, ground changes) [m/s].
+    pub height_rate: f64,
+    /// Share of the stride-averaged velocity error added, per touchdown, to the velocity the
+    /// footstep planner aims for (integral action on velocity).
+    pub stride_velocity_gain: f64,
+    /// Bound of that correction [m/s].
+    pub max_velocity_correction: f64,
+    /// Operator-command filter (Pseudocode 4 step 2).
+    pub commands: artemis_locomotion::commands::CommandConfig,
+    /// Gait (Eq. 3.6).
+    pub gait: artemis_locomotion::gait::GaitConfig,
+    /// Footstep planner.
+    pub footstep: artemis_locomotion::footstep::FootstepConfig,
+    /// Swing trajectory.
+    pub swing: artemis_locomotion::swing::SwingConfig,
+    /// Joint PD gains in WALK, canonical order.
+    pub kp: [f64; N_JOINTS],
+    /// See `kp`.
+    pub kd: [f64; N_JOINTS],
+    /// WBC weights and gains of the Walking column (Tables 4.2, 4.3).
+    pub wbc: artemis_wbc::WbcParams,
 }
 
 /// BALANCE parameters (`[balance]` in `config/controller.toml`, WBC weights in `wbc.toml`).
@@ -125,6 +188,7 @@ struct File {
     estimation: Option<String>,
     stand: StandFile,
     balance: BalanceFile,
+    walk: WalkFile,
     operator: crate::operator::SetpointLimits,
 }
 
@@ -171,6 +235,8 @@ pub struct ControllerConfig {
     pub estimation_file: Option<String>,
     /// BALANCE parameters.
     pub balance: BalanceConfig,
+    /// WALK parameters.
+    pub walk: WalkConfig,
     /// Limits of the operator set-point.
     pub operator: crate::operator::SetpointLimits,
     /// The `balance.wbc` key as written (relative to the controller file).
@@ -214,7 +280,13 @@ impl ControllerConfig {
                 message: "max_iter > 0, time_limit >= 0 and tolerance > 0 are required".into(),
             });
         }
+        w.walk.validate().map_err(|m| ConfigError::Invalid {
+            path: wp.clone(),
+            key: "walk".into(),
+            message: m,
+        })?;
         c.balance.wbc = w.balance;
+        c.walk.wbc = w.walk;
         c.balance.solver = w.solver;
         if let Some(rel) = &c.estimation_file {
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
@@ -264,6 +336,56 @@ impl ControllerConfig {
         }
         let (kp, kd) = parse_gains(&f.stand.gains, "stand.gains", &invalid)?;
         let (bkp, bkd) = parse_gains(&f.balance.gains, "balance.gains", &invalid)?;
+        let (wkp, wkd) = parse_gains(&f.walk.gains, "walk.gains", &invalid)?;
+        let w = &f.walk;
+        for (key, v) in [
+            ("walk.min_balance_time", w.min_balance_time),
+            ("walk.start_shift_time", w.start_shift_time),
+            ("walk.stop_speed", w.stop_speed),
+            ("walk.height_rate", w.height_rate),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(invalid(key.into(), format!("{v} must be > 0")));
+            }
+        }
+        if !(0.0..=1.0).contains(&w.stride_velocity_gain) {
+            return Err(invalid(
+                "walk.stride_velocity_gain".into(),
+                format!("{} must be in [0, 1]", w.stride_velocity_gain),
+            ));
+        }
+        if !(w.max_velocity_correction.is_finite()
+            && (0.0..=1.0).contains(&w.max_velocity_correction))
+        {
+            return Err(invalid(
+                "walk.max_velocity_correction".into(),
+                format!("{} must be in [0, 1] m/s", w.max_velocity_correction),
+            ));
+        }
+        if !(0.0..=1.0).contains(&w.start_shift) {
+            return Err(invalid(
+                "walk.start_shift".into(),
+                format!("{} must be in [0, 1]", w.start_shift),
+            ));
+        }
+        if !(w.stop_margin.is_finite() && (0.0..0.2).contains(&w.stop_margin)) {
+            return Err(invalid(
+                "walk.stop_margin".into(),
+                format!("{} must be in [0, 0.2) m", w.stop_margin),
+            ));
+        }
+        w.commands
+            .validate()
+            .map_err(|m| invalid("walk.commands".into(), m))?;
+        w.gait
+            .validate()
+            .map_err(|m| invalid("walk.gait".into(), m))?;
+        w.footstep
+            .validate()
+            .map_err(|m| invalid("walk.footstep".into(), m))?;
+        w.swing
+            .validate()
+            .map_err(|m| invalid("walk.swing".into(), m))?;
         f.operator
             .validate()
             .map_err(|m| invalid("operator".into(), m))?;
@@ -323,6 +445,24 @@ impl ControllerConfig {
                 kd: bkd,
                 wbc: artemis_wbc::WbcParams::balancing(),
                 solver: artemis_wbc::SolverSettings::default(),
+            },
+            walk: WalkConfig {
+                min_balance_time: w.min_balance_time,
+                start_shift: w.start_shift,
+                start_shift_time: w.start_shift_time,
+                stop_speed: w.stop_speed,
+                stop_margin: w.stop_margin,
+                settle_steps: w.settle_steps,
+                height_rate: w.height_rate,
+                stride_velocity_gain: w.stride_velocity_gain,
+                max_velocity_correction: w.max_velocity_correction,
+                commands: w.commands,
+                gait: w.gait,
+                footstep: w.footstep,
+                swing: w.swing,
+                kp: wkp,
+                kd: wkd,
+                wbc: artemis_wbc::WbcParams::walking(),
             },
             operator: f.operator,
         })

@@ -11,11 +11,18 @@
 //! | BALANCE        | STAND         | the operator asks for STAND                             |
 //! | BALANCE        | HALT_DAMPING  | safety reports HALT_DAMPING (or goes silent)            |
 //! | BALANCE        | PASSIVE       | the operator asks for PASSIVE                           |
+//! | BALANCE        | WALK          | walking is wanted and BALANCE has run long enough (`walk_ready`) |
+//! | WALK           | BALANCE       | walking is no longer wanted and WALK has stopped stepping (`walk_stopped`) |
+//! | WALK           | HALT_DAMPING  | safety reports HALT_DAMPING (or goes silent)            |
+//! | WALK           | PASSIVE       | the operator asks for PASSIVE                           |
 //!
 //! Balance is wanted after an operator BALANCE request (which is also a stand request, so
 //! BALANCE is reached through STAND from PASSIVE), and from start-up when `auto_balance` is
-//! set; a STAND request clears it. WALK and RUN requests are not handled here: the controller
-//! refuses them until those behaviours exist.
+//! set; a STAND request clears it. A WALK request wants BALANCE and walking, so WALK is reached
+//! through STAND and BALANCE; a BALANCE or STAND request clears walking, and WALK first comes
+//! to a stop in double support. A halt clears walking: after a re-arm the robot balances and
+//! does not walk off on its own. RUN requests are refused by the controller until running
+//! exists.
 //!
 //! A stand request becomes pending on an operator STAND request, on an operator re-arm, and
 //! at start-up when `auto_stand` is set; a PASSIVE request clears it. PASSIVE ignores a latched
@@ -35,6 +42,10 @@ pub struct FsmInputs {
     pub rearm: bool,
     /// STAND has settled and a state estimate is available: BALANCE may start.
     pub balance_ready: bool,
+    /// BALANCE has run long enough: WALK may start.
+    pub walk_ready: bool,
+    /// WALK has come to a stop with both feet down: BALANCE may take over.
+    pub walk_stopped: bool,
 }
 
 /// The FSM state and its pending request.
@@ -43,6 +54,7 @@ pub struct Fsm {
     state: FsmState,
     stand_pending: bool,
     balance_wanted: bool,
+    walk_wanted: bool,
 }
 
 impl Fsm {
@@ -52,6 +64,7 @@ impl Fsm {
             state: FsmState::Passive,
             stand_pending: auto_stand,
             balance_wanted: false,
+            walk_wanted: false,
         }
     }
 
@@ -66,6 +79,11 @@ impl Fsm {
     /// Whether BALANCE is wanted once STAND has settled.
     pub fn balance_wanted(&self) -> bool {
         self.balance_wanted
+    }
+
+    /// Whether WALK is wanted once BALANCE is ready.
+    pub fn walk_wanted(&self) -> bool {
+        self.walk_wanted
     }
 
     /// Current state.
@@ -84,12 +102,22 @@ impl Fsm {
             Some(ModeRequest::Stand) => {
                 self.stand_pending = true;
                 self.balance_wanted = false;
+                self.walk_wanted = false;
             }
             Some(ModeRequest::Balance) => {
                 self.stand_pending = true;
                 self.balance_wanted = true;
+                self.walk_wanted = false;
             }
-            Some(ModeRequest::Passive) => self.stand_pending = false,
+            Some(ModeRequest::Walk) => {
+                self.stand_pending = true;
+                self.balance_wanted = true;
+                self.walk_wanted = true;
+            }
+            Some(ModeRequest::Passive) => {
+                self.stand_pending = false;
+                self.walk_wanted = false;
+            }
             _ => {}
         }
         if inp.rearm {
@@ -108,9 +136,14 @@ impl Fsm {
             _ if !inp.safety_ok => FsmState::HaltDamping,
             _ if inp.request == Some(ModeRequest::Passive) => FsmState::Passive,
             FsmState::Stand if self.balance_wanted && inp.balance_ready => FsmState::Balance,
+            FsmState::Balance if self.walk_wanted && inp.walk_ready => FsmState::Walk,
             FsmState::Balance if !self.balance_wanted => FsmState::Stand,
+            FsmState::Walk if !self.walk_wanted && inp.walk_stopped => FsmState::Balance,
             s => s,
         };
+        if next == FsmState::HaltDamping {
+            self.walk_wanted = false;
+        }
         if next == FsmState::Stand {
             self.stand_pending = false;
         }
@@ -132,12 +165,16 @@ mod tests {
         request: None,
         rearm: false,
         balance_ready: false,
+        walk_ready: false,
+        walk_stopped: false,
     };
     const HALT: FsmInputs = FsmInputs {
         safety_ok: false,
         request: None,
         rearm: false,
         balance_ready: false,
+        walk_ready: false,
+        walk_stopped: false,
     };
 
     #[test]
@@ -182,6 +219,62 @@ mod tests {
             g.update(&FsmInputs {
                 request: Some(ModeRequest::Passive),
                 ..ready
+            }),
+            Some(FsmState::Passive)
+        );
+    }
+
+    #[test]
+    fn walk_is_reached_through_balance_and_stops_back_into_balance() {
+        let mut f = Fsm::new(false);
+        let walk = FsmInputs {
+            request: Some(ModeRequest::Walk),
+            ..OK
+        };
+        assert_eq!(f.update(&walk), Some(FsmState::Stand));
+        let settled = FsmInputs {
+            balance_ready: true,
+            ..OK
+        };
+        assert_eq!(f.update(&settled), Some(FsmState::Balance));
+        assert_eq!(f.update(&settled), None, "BALANCE runs a while first");
+        let ready = FsmInputs {
+            walk_ready: true,
+            ..OK
+        };
+        assert_eq!(f.update(&ready), Some(FsmState::Walk));
+        // A balance request stops walking, but WALK stays until it has stopped stepping.
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Balance),
+                ..OK
+            }),
+            None
+        );
+        assert_eq!(f.update(&OK), None);
+        let stopped = FsmInputs {
+            walk_stopped: true,
+            ..OK
+        };
+        assert_eq!(f.update(&stopped), Some(FsmState::Balance));
+        assert_eq!(f.update(&ready), None, "walking is no longer wanted");
+        // A halt while walking clears walking: after the re-arm, BALANCE, not WALK.
+        f.update(&walk);
+        assert_eq!(f.update(&ready), Some(FsmState::Walk));
+        assert_eq!(f.update(&HALT), Some(FsmState::HaltDamping));
+        assert_eq!(
+            f.update(&FsmInputs { rearm: true, ..OK }),
+            Some(FsmState::Stand)
+        );
+        assert_eq!(f.update(&settled), Some(FsmState::Balance));
+        assert_eq!(f.update(&ready), None);
+        // PASSIVE from WALK is immediate.
+        f.update(&walk);
+        f.update(&ready);
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Passive),
+                ..OK
             }),
             Some(FsmState::Passive)
         );

@@ -5,7 +5,8 @@
 //! command of the active state. The process (`processes/controller`) only moves messages.
 //!
 //! States now: PASSIVE (no torque), STAND ([`stand`]), BALANCE ([`balance`], the whole-body
-//! controller) and HALT_DAMPING. Walking and running (Section 4.3) add states here.
+//! controller), WALK ([`walk`], Pseudocode 4 on `artemis-locomotion`'s planners) and
+//! HALT_DAMPING. Running (Section 4.3.2) adds a state here.
 //!
 //! Threading (Section 3.1.3): the interface part ([`Controller`]) runs every 1 kHz tick; the
 //! estimation and whole-body control part ([`Planner`]) runs at 500 Hz. [`Controller::begin`]
@@ -21,6 +22,7 @@ pub mod config;
 pub mod fsm;
 pub mod operator;
 pub mod stand;
+pub mod walk;
 
 use artemis_joints::N_JOINTS;
 use artemis_model::{Data, Model};
@@ -28,7 +30,7 @@ pub use artemis_msgs::CommandMode;
 
 use artemis_msgs::OperatorCommand;
 pub use compensation::{Compensation, ContactCompensation};
-pub use config::{BalanceConfig, ConfigError, ControllerConfig, PassiveMode};
+pub use config::{BalanceConfig, ConfigError, ControllerConfig, PassiveMode, WalkConfig};
 pub use fsm::{Fsm, FsmInputs, FsmState, ModeRequest};
 pub use operator::{ModeEdge, Setpoint, SetpointLimits};
 use stand::{Ramp, min_jerk};
@@ -130,6 +132,10 @@ pub struct PlanInput {
     pub setpoint: Setpoint,
     /// The STAND command of this tick (BALANCE starts its references from it).
     pub stand: JointCommandOut,
+    /// Seconds since the newest operator command arrived (infinite if none yet).
+    pub operator_age: f64,
+    /// WALK should come to a stop (walking is no longer wanted).
+    pub walk_stop: bool,
 }
 
 /// WBC figures of one 500 Hz step.
@@ -162,6 +168,8 @@ pub struct Plan {
     pub wbc: Option<WbcReport>,
     /// The state estimate after this step.
     pub estimate: Option<artemis_estimation::StateEstimate>,
+    /// WALK's figures, when WALK ran.
+    pub walk: Option<walk::WalkReport>,
     /// Compute time of this step (estimation, model quantities, QP), s.
     pub step_time: f64,
 }
@@ -172,6 +180,7 @@ pub struct Planner {
     model: Model,
     estimator: Option<artemis_estimation::StateEstimator>,
     balance: balance::Balance,
+    walk: walk::Walk,
 }
 
 impl Planner {
@@ -183,10 +192,23 @@ impl Planner {
         };
         let wbc = artemis_wbc::Wbc::new(&model, config.balance.wbc, config.balance.solver)?;
         let balance = balance::Balance::new(&model, wbc, config.balance, config.stand_posture);
+        let wbc = artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver)?;
+        let walk = walk::Walk::new(
+            &model,
+            wbc,
+            config.walk,
+            config.balance.wbc,
+            config.stand_posture,
+            (
+                config.balance.integrator_leak,
+                config.balance.max_tracking_error,
+            ),
+        );
         Ok(Planner {
             model,
             estimator,
             balance,
+            walk,
         })
     }
 
@@ -214,7 +236,8 @@ impl Planner {
                     imu_gyro: s.imu_gyro,
                     imu_quat: inp.base_quat,
                     imu_time_ns: s.imu_time_ns,
-                    swing_phase: [None, None],
+                    // Eqs. 3.4–3.5 adapt to the gait's swing phase while walking.
+                    swing_phase: self.walk.swing_phase(),
                 },
             );
         }
@@ -231,10 +254,16 @@ impl Planner {
             fallback: false,
             wbc: None,
             estimate,
+            walk: None,
             step_time: 0.0,
         };
         if p.state != FsmState::Balance {
             self.balance.reset();
+        }
+        if p.state != FsmState::Walk {
+            self.walk.reset();
+        }
+        if !matches!(p.state, FsmState::Balance | FsmState::Walk) {
             return plan;
         }
         let Some(est) = estimate else {
@@ -242,16 +271,25 @@ impl Planner {
             return plan;
         };
         let mut out = JointCommandOut::default();
-        let r = self.balance.step(&self.model, p, &est, &mut out);
-        let (rep, ok) = match r {
-            Ok(rep) => (rep, true),
-            Err(rep) => (rep, false),
+        let (info, com_target, com, ok) = if p.state == FsmState::Walk {
+            let (rep, ok) = match self.walk.step(&self.model, p, &est, &mut out) {
+                Ok(r) => (r, true),
+                Err(r) => (r, false),
+            };
+            plan.walk = Some(rep);
+            (rep.info, rep.com_target, rep.com, ok)
+        } else {
+            let (rep, ok) = match self.balance.step(&self.model, p, &est, &mut out) {
+                Ok(r) => (r, true),
+                Err(r) => (r, false),
+            };
+            (rep.info, rep.com_target, rep.com, ok)
         };
         plan.wbc = Some(WbcReport {
-            solve_time: rep.info.map_or(0.0, |i| i.solve_time),
-            iterations: rep.info.map_or(0, |i| i.iterations),
-            com_target: rep.com_target,
-            com: rep.com,
+            solve_time: info.map_or(0.0, |i| i.solve_time),
+            iterations: info.map_or(0, |i| i.iterations),
+            com_target,
+            com,
         });
         if ok && out.tau_ff.iter().all(|x| x.is_finite()) {
             plan.command = Some(out);
@@ -300,6 +338,9 @@ pub struct Controller {
     mode_edge: ModeEdge,
     ticks: u64,
     stand_cmd: JointCommandOut,
+    operator_time: f64,
+    last_out: JointCommandOut,
+    handover_from: Option<JointCommandOut>,
 }
 
 impl Controller {
@@ -336,6 +377,9 @@ impl Controller {
             mode_edge: ModeEdge::default(),
             ticks: 0,
             stand_cmd: JointCommandOut::default(),
+            operator_time: f64::NEG_INFINITY,
+            last_out: JointCommandOut::default(),
+            handover_from: None,
         })
     }
 
@@ -408,10 +452,11 @@ impl Controller {
         let mut fsm = inp.fsm;
         if let Some(op) = &inp.operator {
             self.clamped = self.setpoint.apply(op, &self.config.operator);
+            self.operator_time = inp.time;
         }
         // Mode requests arrive as a level; act on changes only.
         fsm.request = fsm.request.and_then(|r| self.mode_edge.update(r));
-        if let Some(r @ (ModeRequest::Walk | ModeRequest::Run)) = fsm.request {
+        if let Some(r @ ModeRequest::Run) = fsm.request {
             self.refused = Some(r);
             fsm.request = None;
         } else if fsm.request.is_some() {
@@ -423,17 +468,40 @@ impl Controller {
                 .ramp
                 .is_some_and(|r| r.done(t - self.config.balance.settle_time))
             && self.estimate().is_some();
+        let good_plan = |s: FsmState| {
+            self.plan
+                .as_ref()
+                .is_some_and(|p| p.state == s && p.command.is_some())
+        };
+        fsm.walk_ready = self.fsm.state() == FsmState::Balance
+            && t - self.state_since >= self.config.walk.min_balance_time
+            && good_plan(FsmState::Balance);
+        fsm.walk_stopped = self.fsm.state() == FsmState::Walk
+            && self
+                .plan
+                .as_ref()
+                .and_then(|p| p.walk)
+                .is_some_and(|w| w.phase == walk::WalkPhase::Stopped);
         let prev = self.fsm.state();
         if let Some(next) = self.fsm.update(&fsm) {
             self.state_since = t;
             if next == FsmState::Stand {
-                self.enter_stand(inp, prev == FsmState::Balance);
+                self.enter_stand(inp, matches!(prev, FsmState::Balance | FsmState::Walk));
             }
+            // WALK, and BALANCE after WALK, blend from the command last sent.
+            self.handover_from = match (prev, next) {
+                (FsmState::Stand, FsmState::Balance) => None,
+                (_, FsmState::Walk | FsmState::Balance) => Some(self.last_out),
+                _ => None,
+            };
         }
         // STAND's command is computed in STAND and BALANCE: BALANCE blends from it and falls
         // back to it.
         let mut stand = JointCommandOut::default();
-        if matches!(self.fsm.state(), FsmState::Stand | FsmState::Balance) {
+        if matches!(
+            self.fsm.state(),
+            FsmState::Stand | FsmState::Balance | FsmState::Walk
+        ) {
             self.stand(inp, &mut stand);
         }
         self.stand_cmd = stand;
@@ -447,6 +515,8 @@ impl Controller {
             state: self.fsm.state(),
             setpoint: self.setpoint,
             stand,
+            operator_age: inp.time - self.operator_time,
+            walk_stop: !self.fsm.walk_wanted(),
         };
         Some(pi)
     }
@@ -479,7 +549,8 @@ impl Controller {
         *out = JointCommandOut::default();
         match self.fsm.state() {
             FsmState::Stand => *out = self.stand_cmd,
-            FsmState::Balance => self.balance(inp, out),
+            FsmState::Balance => self.wbc_behaviour(FsmState::Balance, inp, out),
+            FsmState::Walk => self.wbc_behaviour(FsmState::Walk, inp, out),
             FsmState::HaltDamping => out.mode = CommandMode::Damping,
             _ => {
                 out.mode = match self.config.passive_mode {
@@ -489,6 +560,7 @@ impl Controller {
                 out.q_des = self.clamped(inp.q);
             }
         }
+        self.last_out = *out;
         self.fsm.state()
     }
 
@@ -519,17 +591,23 @@ impl Controller {
         };
     }
 
-    fn balance(&mut self, inp: &TickInputs, out: &mut JointCommandOut) {
-        let stand = self.stand_cmd;
+    /// BALANCE's or WALK's command: the newest plan, blended in from where the previous
+    /// state left off; STAND's compensation while there is no good plan.
+    fn wbc_behaviour(&mut self, state: FsmState, inp: &TickInputs, out: &mut JointCommandOut) {
+        let stand = self.handover_from.unwrap_or(self.stand_cmd);
         let plan = self
             .plan
             .as_ref()
-            .filter(|p| p.state == FsmState::Balance && !p.fallback)
+            .filter(|p| p.state == state && !p.fallback)
             .and_then(|p| p.command.map(|c| (c, p.time)));
         let Some((mut wbc, t_plan)) = plan else {
-            // No plan yet, or the WBC failed: STAND's gravity and contact compensation,
-            // which is bounded by the torque limits.
-            *out = stand;
+            // The WBC failed: STAND's gravity and contact compensation, which is bounded by
+            // the torque limits. No plan for this state yet: hold what was handed over.
+            *out = if self.stats.fallback_active {
+                self.stand_cmd
+            } else {
+                stand
+            };
             return;
         };
         // Between 500 Hz steps the references move on at the planned rate.
@@ -613,6 +691,8 @@ mod tests {
                 request: None,
                 rearm: false,
                 balance_ready: false,
+                walk_ready: false,
+                walk_stopped: false,
             },
             sensors: None,
             operator: None,

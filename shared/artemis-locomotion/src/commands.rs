@@ -172,8 +172,8 @@ impl CommandFilter {
     /// Restarts at rest with body orientation `rpy`.
     pub fn reset(&mut self, rpy: [f64; 3]) {
         *self = CommandFilter::new(self.config);
-        for k in 0..3 {
-            self.rpy[k].y = rpy[k];
+        for (f, x) in self.rpy.iter_mut().zip(rpy) {
+            f.y = x;
         }
     }
 
@@ -189,15 +189,19 @@ impl CommandFilter {
 
     /// One step of length `dt`.
     pub fn step(&mut self, raw: &RawCommand, dt: f64) -> FilteredCommand {
-        let timed_out = !(raw.age <= self.config.timeout);
+        // NaN age counts as timed out.
+        let timed_out = !matches!(
+            raw.age.partial_cmp(&self.config.timeout),
+            Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+        );
         let target = |x: f64| if timed_out || !x.is_finite() { 0.0 } else { x };
         for k in 0..2 {
             self.velocity[k].step(target(raw.velocity[k]), dt);
         }
         self.yaw_rate.step(target(raw.velocity[2]), dt);
-        for k in 0..3 {
-            if raw.rpy[k].is_finite() {
-                self.rpy[k].step(raw.rpy[k], dt);
+        for (f, x) in self.rpy.iter_mut().zip(raw.rpy) {
+            if x.is_finite() {
+                f.step(x, dt);
             }
         }
         FilteredCommand {

@@ -213,13 +213,13 @@ impl GaitScheduler {
         }
         let t = self.config.swing_time;
         // Touchdowns.
-        for f in 0..2 {
+        for (f, &down) in contact.iter().enumerate() {
             if !self.swinging[f] {
                 continue;
             }
             let s = (time - self.phase_start[f]) / t;
-            let early = contact[f] && s >= self.config.early_touchdown && s < 1.0;
-            let on_time = contact[f] && s >= 1.0;
+            let early = down && s >= self.config.early_touchdown && s < 1.0;
+            let on_time = down && s >= 1.0;
             let forced = s * t >= t + self.config.late_extension;
             if early || on_time || forced {
                 self.swinging[f] = false;

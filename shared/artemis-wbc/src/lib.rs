@@ -440,6 +440,20 @@ impl Wbc {
             return Err(QpError::NonFinite);
         }
         self.update_model(model, inp.q, inp.v);
+        self.solve_prepared(model, inp)
+    }
+
+    /// [`Wbc::solve`] after the caller ran [`Wbc::update_model`] on the same `q`, `v` (a
+    /// planner that reads [`Wbc::state`] first saves computing the model twice).
+    pub fn solve_prepared(
+        &mut self,
+        model: &Model,
+        inp: &WbcInput,
+    ) -> Result<WbcSolution, QpError> {
+        let nonfinite = |s: &[f64]| !s.iter().all(|x| x.is_finite());
+        if inp.q.len() != model.nq || inp.v.len() != NV || nonfinite(inp.q) || nonfinite(inp.v) {
+            return Err(QpError::NonFinite);
+        }
         self.assemble(model, inp);
         let info = self.qp.solve()?;
         let x = &self.qp.x;

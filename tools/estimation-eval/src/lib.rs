@@ -386,6 +386,8 @@ pub fn run(o: &Options) -> Result<Report, String> {
                 request: None,
                 rearm: false,
                 balance_ready: false,
+                walk_ready: false,
+                walk_stopped: false,
             },
             operator: None,
             sensors: Some(EstimatorSensors {

@@ -179,6 +179,8 @@ pub fn replay(
         request: None,
         rearm: false,
         balance_ready: false,
+        walk_ready: false,
+        walk_stopped: false,
     };
     let mut operator: Option<OperatorCommand> = None;
     let mut out = JointCommandOut::default();
@@ -235,6 +237,8 @@ pub fn replay(
                     request: None,
                     rearm: false,
                     balance_ready: false,
+                    walk_ready: false,
+                    walk_stopped: false,
                 };
                 operator = None;
                 r.ticks += 1;

@@ -82,6 +82,8 @@ fn record(path: &Path, n: u64, perturb: Option<u64>) {
             request: op.and_then(|o| o.mode_request().ok()),
             rearm: false,
             balance_ready: false,
+            walk_ready: false,
+            walk_stopped: false,
         };
         let inputs = TickInputs {
             time: js.robot_time_ns as f64 * 1e-9,

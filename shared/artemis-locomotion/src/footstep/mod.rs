@@ -200,6 +200,35 @@ impl FootstepPlanner {
         }
     }
 
+    /// The last step before stopping: the swing foot lands `margin` beyond the capture point
+    /// `ξ = c + ċ/ω` predicted at touchdown (ALIP prediction, Eq. 3.21), outward on the swing
+    /// foot's side, so that double support can bring the CoM to rest between the feet.
+    pub fn plan_capture(&self, inp: &FootstepInput, margin: f64) -> Footstep {
+        let to_h = |v: [f64; 2]| rot2(-inp.heading, v);
+        let com = to_h([inp.com[0] - inp.stance[0], inp.com[1] - inp.stance[1]]);
+        let vel = to_h([inp.com_vel[0], inp.com_vel[1]]);
+        let (m, h) = (inp.mass, inp.height.max(0.1));
+        let x = alip::propagate(
+            [com[0], com[1], -m * h * vel[1], m * h * vel[0]],
+            m,
+            h,
+            inp.time_to_touchdown.max(0.0),
+        );
+        let w = (crate::GRAVITY / h).sqrt();
+        let side = if inp.swing_foot == 0 { 1.0 } else { -1.0 };
+        let (vx, vy) = (x[3] / (m * h), -x[2] / (m * h));
+        let rel = [x[0] + vx / w, x[1] + vy / w + side * margin];
+        let (lim, clamped) = self.limit(inp.swing_foot, rel, com, vel, inp.time_to_touchdown);
+        let wv = rot2(inp.heading, lim);
+        let u = rot2(inp.heading, rel);
+        Footstep {
+            position: [inp.stance[0] + wv[0], inp.stance[1] + wv[1], inp.stance[2]],
+            yaw: inp.heading,
+            unclamped: [inp.stance[0] + u[0], inp.stance[1] + u[1]],
+            clamped,
+        }
+    }
+
     /// Clamps a stance-relative heading-frame target into the step limits.
     fn limit(
         &self,

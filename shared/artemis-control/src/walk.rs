@@ -1,0 +1,553 @@
+//! WALK (Sections 3.2.2–3.2.6, 4.3.1): Pseudocode 4 on the state estimate, one step per
+//! 500 Hz tick, ending in the whole-body controller with the Walking column of Tables 4.2–4.3.
+//!
+//! Phases:
+//! - **shift**: both feet down, the CoM moves part of the way toward the first stance foot
+//!   (`start_shift`) so the first single support does not begin with the CoM a full
+//!   half-width away from its only support;
+//! - **stepping**: the gait scheduler alternates the feet (`LOP = 1`: always one foot down),
+//!   the footstep planner re-plans the swing foot's touchdown every step and the swing QPs
+//!   bend the trajectory toward it;
+//! - **stopping**: on a BALANCE or STAND request the velocity command slews to zero; once slow,
+//!   the next swing is the last one and lands beyond the capture point;
+//! - **stopped**: both feet down; the controller hands back to BALANCE.
+//!
+//! The controller is blind: the ground height is the stance foot's estimated height at its
+//! touchdown, and each footstep is planned at that height.
+
+use artemis_estimation::StateEstimate;
+use artemis_estimation::lie::{quat_xyzw_to_matrix, roll_pitch_yaw};
+use artemis_joints::N_JOINTS;
+use artemis_locomotion::com_height::ComHeightPlanner;
+use artemis_locomotion::commands::{CommandFilter, RawCommand};
+use artemis_locomotion::footstep::{Footstep, FootstepInput, FootstepPlanner};
+use artemis_locomotion::gait::{GaitEvent, GaitScheduler};
+use artemis_locomotion::swing::SwingTrajectory;
+use artemis_model::Model;
+use artemis_model::spatial::{Vec3, rpy_to_matrix};
+use artemis_msgs::CommandMode;
+use artemis_wbc::{Ref3, SolveInfo, SwingRef, Wbc, WbcInput, WbcParams, WbcSolution};
+
+use crate::config::WalkConfig;
+use crate::stand::min_jerk;
+use crate::{JointCommandOut, PlanInput};
+
+/// Where WALK is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WalkPhase {
+    /// Not entered.
+    #[default]
+    Idle,
+    /// Weight shift before the first lift-off.
+    Shift,
+    /// Stepping.
+    Stepping,
+    /// The last swing is under way.
+    Stopping,
+    /// Both feet down after a stop: BALANCE may take over.
+    Stopped,
+}
+
+/// What one WALK step reports besides the command.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WalkReport {
+    /// Phase after this step.
+    pub phase: WalkPhase,
+    /// CoM target, world (x-y: the estimate while stepping, where the task has no gain).
+    pub com_target: [f64; 3],
+    /// Estimated CoM, world.
+    pub com: [f64; 3],
+    /// Solver outcome (`None` if the WBC failed).
+    pub info: Option<SolveInfo>,
+    /// Desired contact `[left, right]`.
+    pub desired_contact: [bool; 2],
+    /// Swing phase `[left, right]` (`None` in stance).
+    pub swing_phase: [Option<f64>; 2],
+    /// The footstep of the swinging foot, world.
+    pub footstep: Option<[f64; 3]>,
+    /// Filtered velocity command `[vx, vy, yaw_rate]`, heading frame.
+    pub velocity: [f64; 3],
+    /// Swing QP solve time of this step, s.
+    pub swing_solve_time: f64,
+}
+
+/// Whether the capture point `c + ċ/ω` lies inside the support polygon of the four contact
+/// points, at least `margin` from its edges.
+fn capture_point_inside(st: &artemis_wbc::WbcState, _mass: f64, height: f64, margin: f64) -> bool {
+    let w = (artemis_locomotion::GRAVITY / height.max(0.1)).sqrt();
+    let cp = [st.com.x + st.com_vel.x / w, st.com.y + st.com_vel.y / w];
+    let mut pts: [[f64; 2]; 4] = core::array::from_fn(|i| [st.points[i].x, st.points[i].y]);
+    // Convex hull of four points (monotone chain), counter-clockwise.
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull = [[0.0; 2]; 8];
+    let mut n = 0;
+    for pass in 0..2 {
+        let start = n;
+        for k in 0..4 {
+            let p = if pass == 0 { pts[k] } else { pts[3 - k] };
+            while n >= start + 2 && cross(hull[n - 2], hull[n - 1], p) <= 0.0 {
+                n -= 1;
+            }
+            hull[n] = p;
+            n += 1;
+        }
+        n -= 1;
+    }
+    if n < 3 {
+        return false;
+    }
+    (0..n).all(|i| {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        len > 0.0 && cross(a, b, cp) / len >= margin
+    })
+}
+
+/// WALK's state between steps.
+#[derive(Debug)]
+pub struct Walk {
+    wbc: Wbc,
+    config: WalkConfig,
+    double_support: WbcParams,
+    filter: CommandFilter,
+    gait: GaitScheduler,
+    planner: FootstepPlanner,
+    swing: [SwingTrajectory; 2],
+    com_height: ComHeightPlanner,
+    phase: WalkPhase,
+    phase_since: f64,
+    first_swing: usize,
+    stance_points: [Vec3; 4],
+    ground_z: f64,
+    heading: f64,
+    height: f64,
+    nominal_height: f64,
+    shift_from: Vec3,
+    shift_to: Vec3,
+    footstep: Option<Footstep>,
+    slow_steps: u32,
+    /// CoM and time at the last two touchdowns, for the stride-averaged velocity.
+    touchdowns: [(Vec3, f64); 2],
+    touchdown_count: u32,
+    /// Velocity correction from the stride-averaged velocity error, heading frame.
+    velocity_correction: [f64; 2],
+    q_des: [f64; N_JOINTS],
+    dq_des: [f64; N_JOINTS],
+    last_time: f64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    posture: [f64; N_JOINTS],
+    lower: [f64; N_JOINTS],
+    upper: [f64; N_JOINTS],
+    integrator_leak: f64,
+    max_tracking_error: f64,
+    /// The last solution, for status.
+    pub last: Option<WbcSolution>,
+}
+
+impl Walk {
+    /// Builds WALK with its own WBC. `double_support`: the WBC parameters of the
+    /// double-support phases (BALANCE's), `leak`/`max_error`: the joint-reference integrator's.
+    pub fn new(
+        model: &Model,
+        wbc: Wbc,
+        config: WalkConfig,
+        double_support: WbcParams,
+        posture: [f64; N_JOINTS],
+        (integrator_leak, max_tracking_error): (f64, f64),
+    ) -> Self {
+        let mut lower = [0.0; N_JOINTS];
+        let mut upper = [0.0; N_JOINTS];
+        lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
+        upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
+        Walk {
+            wbc,
+            config,
+            double_support,
+            filter: CommandFilter::new(config.commands),
+            gait: GaitScheduler::new(config.gait),
+            planner: FootstepPlanner::new(config.footstep),
+            swing: [
+                SwingTrajectory::new(config.swing),
+                SwingTrajectory::new(config.swing),
+            ],
+            com_height: ComHeightPlanner::new(),
+            phase: WalkPhase::Idle,
+            phase_since: 0.0,
+            first_swing: 0,
+            stance_points: [Vec3::zeros(); 4],
+            ground_z: 0.0,
+            heading: 0.0,
+            height: 0.0,
+            nominal_height: 0.0,
+            shift_from: Vec3::zeros(),
+            shift_to: Vec3::zeros(),
+            footstep: None,
+            slow_steps: 0,
+            touchdowns: [(Vec3::zeros(), 0.0); 2],
+            touchdown_count: 0,
+            velocity_correction: [0.0; 2],
+            q_des: [0.0; N_JOINTS],
+            dq_des: [0.0; N_JOINTS],
+            last_time: 0.0,
+            q: model.neutral(),
+            v: vec![0.0; model.nv],
+            posture,
+            lower,
+            upper,
+            integrator_leak,
+            max_tracking_error,
+            last: None,
+        }
+    }
+
+    /// Leaves WALK.
+    pub fn reset(&mut self) {
+        self.phase = WalkPhase::Idle;
+        self.last = None;
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> WalkPhase {
+        self.phase
+    }
+
+    /// Swing phase of each foot for the contact estimator (Eqs. 3.4–3.5).
+    pub fn swing_phase(&self) -> [Option<f64>; 2] {
+        match self.phase {
+            WalkPhase::Stepping | WalkPhase::Stopping => self.gait.swing_phase(),
+            _ => [None, None],
+        }
+    }
+
+    fn set_phase(&mut self, phase: WalkPhase, time: f64) {
+        self.phase = phase;
+        self.phase_since = time;
+    }
+
+    fn load_state(&mut self, est: &StateEstimate, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
+        self.q[0..3].copy_from_slice(&est.base_position);
+        self.q[3..7].copy_from_slice(&est.base_quat);
+        artemis_model::normalize(&mut self.q);
+        self.q[7..].copy_from_slice(q);
+        self.v[0..3].copy_from_slice(&est.base_lin_vel);
+        self.v[3..6].copy_from_slice(&est.base_ang_vel);
+        self.v[6..].copy_from_slice(dq);
+    }
+
+    fn enter(&mut self, p: &PlanInput, est: &StateEstimate) {
+        let st = *self.wbc.state();
+        let time = p.inputs.time;
+        self.stance_points = st.points;
+        self.ground_z = st.points.iter().map(|x| x.z).sum::<f64>() / 4.0;
+        let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
+        self.heading = rpy[2];
+        self.height = st.com.z - self.ground_z;
+        self.nominal_height = self.height;
+        self.filter.reset([rpy[0], rpy[1], 0.0]);
+        self.gait = GaitScheduler::new(self.config.gait);
+        self.gait
+            .set_lift_off_percentage(p.setpoint.lift_off_percentage);
+        self.com_height = ComHeightPlanner::new();
+        // Step first with the foot on the side of the commanded sideways velocity (left if
+        // none): the CoM then shifts onto the other foot.
+        self.first_swing = if p.setpoint.velocity[1] < 0.0 { 1 } else { 0 };
+        let stance = 1 - self.first_swing;
+        let centre = st.points.iter().sum::<Vec3>() / 4.0;
+        let foot = (st.points[2 * stance] + st.points[2 * stance + 1]) / 2.0;
+        self.shift_from = st.com;
+        self.shift_to = centre + (foot - centre) * self.config.start_shift;
+        self.shift_to.z = st.com.z;
+        self.footstep = None;
+        self.slow_steps = 0;
+        self.touchdown_count = 0;
+        self.velocity_correction = [0.0; 2];
+        self.q_des = p.inputs.q;
+        self.dq_des = p.inputs.dq;
+        self.last_time = time;
+        self.set_phase(WalkPhase::Shift, time);
+    }
+
+    /// Once per touchdown: the CoM velocity averaged over the last stride (two steps, so the
+    /// lateral sway cancels) against the command, integrated into a bounded correction of
+    /// the velocity the footstep planner aims for. The planners' models (ALIP: massless legs,
+    /// no ankle torque) leave a steady velocity offset on this robot; this removes it.
+    fn stride_feedback(&mut self, com: Vec3, time: f64, cmd: [f64; 2]) {
+        let (old, t_old) = self.touchdowns[0];
+        self.touchdowns = [self.touchdowns[1], (com, time)];
+        self.touchdown_count += 1;
+        let span = time - t_old;
+        if self.touchdown_count < 3 || span <= 0.0 {
+            return;
+        }
+        let d = (com - old) / span;
+        let (s, c) = self.heading.sin_cos();
+        let v = [c * d.x + s * d.y, -s * d.x + c * d.y];
+        let g = self.config.stride_velocity_gain;
+        let m = self.config.max_velocity_correction;
+        for k in 0..2 {
+            self.velocity_correction[k] =
+                (self.velocity_correction[k] + g * (cmd[k] - v[k])).clamp(-m, m);
+        }
+    }
+
+    /// One 500 Hz step on the estimate `est` (`p.walk_stop`: BALANCE or STAND was asked
+    /// for). Returns the report, as `Err` when the WBC gave no solution (the caller falls
+    /// back); the report is the same size either way, so it is not boxed.
+    #[allow(clippy::result_large_err)]
+    pub fn step(
+        &mut self,
+        model: &Model,
+        p: &PlanInput,
+        est: &StateEstimate,
+        out: &mut JointCommandOut,
+    ) -> Result<WalkReport, WalkReport> {
+        let (time, q, dq, sp) = (p.inputs.time, &p.inputs.q, &p.inputs.dq, &p.setpoint);
+        self.load_state(est, q, dq);
+        // Step 1 (the estimate) is done; the model quantities at it.
+        self.wbc.update_model(model, &self.q, &self.v);
+        let st = *self.wbc.state();
+        if self.phase == WalkPhase::Idle {
+            self.enter(p, est);
+        }
+        let dt = (time - self.last_time).clamp(0.0, 0.01);
+        self.last_time = time;
+        let c = self.config;
+
+        // Step 2: operator commands.
+        let stop = p.walk_stop;
+        let raw = RawCommand {
+            velocity: if stop { [0.0; 3] } else { sp.velocity },
+            rpy: sp.rpy,
+            age: p.operator_age,
+        };
+        let cmd = self.filter.step(&raw, dt);
+        let stepping = matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping);
+        if stepping {
+            self.heading += cmd.yaw_rate * dt;
+        }
+        let target_height = sp.com_height.unwrap_or(self.height);
+        self.nominal_height +=
+            (target_height - self.nominal_height).clamp(-c.height_rate * dt, c.height_rate * dt);
+
+        // Steps 3–4: desired contact and gait bookkeeping.
+        match self.phase {
+            WalkPhase::Shift if time - self.phase_since >= c.start_shift_time => {
+                if stop {
+                    self.set_phase(WalkPhase::Stopped, time);
+                } else {
+                    self.gait.start(time, self.first_swing);
+                    self.set_phase(WalkPhase::Stepping, time);
+                }
+            }
+            WalkPhase::Stopped if !stop => {
+                // Asked to walk again before BALANCE took over.
+                self.phase = WalkPhase::Idle;
+                self.enter(p, est);
+            }
+            _ => {}
+        }
+        if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
+            self.gait.set_lift_off_percentage(sp.lift_off_percentage);
+            let contact = est.contact.foot_contact;
+            // A touchdown and the next lift-off may fall on one step.
+            for _ in 0..2 {
+                let Some(ev) = self.gait.update(time, contact) else {
+                    break;
+                };
+                match ev {
+                    GaitEvent::LiftOff(f) => {
+                        let t_swing = self.gait.swing_time();
+                        self.swing[f].start(time, t_swing, st.soles[f].into(), self.heading);
+                        let slow = cmd.velocity[0].hypot(cmd.velocity[1]) < c.stop_speed;
+                        self.slow_steps = if stop && slow { self.slow_steps + 1 } else { 0 };
+                        // Step in place a few steps first: the capture steps only stop a gait
+                        // that has settled.
+                        if self.slow_steps > c.settle_steps && self.phase == WalkPhase::Stepping {
+                            // From now on every step is a capture step, until one ends with
+                            // the capture point inside the double support.
+                            self.set_phase(WalkPhase::Stopping, time);
+                        }
+                    }
+                    GaitEvent::Touchdown { foot, .. } => {
+                        // Hold the new stance points where they landed (no-slip).
+                        self.stance_points[2 * foot] = st.points[2 * foot];
+                        self.stance_points[2 * foot + 1] = st.points[2 * foot + 1];
+                        self.ground_z = (st.points[2 * foot].z + st.points[2 * foot + 1].z) / 2.0;
+                        self.stride_feedback(st.com, time, cmd.velocity);
+                        if self.phase == WalkPhase::Stopping
+                            && capture_point_inside(
+                                &st,
+                                model.total_mass,
+                                self.nominal_height,
+                                c.stop_margin / 2.0,
+                            )
+                        {
+                            // Both feet are down and can bring the CoM to rest: stop here.
+                            self.gait.stop();
+                        }
+                    }
+                }
+            }
+            if self.gait.stopped() {
+                self.set_phase(WalkPhase::Stopped, time);
+            }
+        }
+        let desired = match self.phase {
+            WalkPhase::Stepping | WalkPhase::Stopping => self.gait.desired_contact(),
+            _ => [true, true],
+        };
+
+        // Step 5: footstep and swing trajectory of the foot in the air.
+        let mut swing_ref = [None, None];
+        let mut footstep = None;
+        let mut swing_solve_time = 0.0;
+        for f in 0..2 {
+            if desired[f] {
+                continue;
+            }
+            let o = 1 - f;
+            let timing = self.gait.timing(f);
+            let stance_sole = (self.stance_points[2 * o] + self.stance_points[2 * o + 1]) / 2.0;
+            let inp = FootstepInput {
+                swing_foot: f,
+                stance: [stance_sole.x, stance_sole.y, self.ground_z],
+                com: st.com.into(),
+                com_vel: st.com_vel.into(),
+                angular_momentum: st.angular_momentum.into(),
+                mass: model.total_mass,
+                height: self.nominal_height,
+                time_to_touchdown: timing.remaining_swing,
+                next_step_time: self.gait.lift_off_percentage() * self.gait.swing_time(),
+                stance_time: self.gait.stance_time().max(1e-3),
+                heading: self.heading + cmd.yaw_rate * timing.remaining_swing,
+                velocity: [
+                    cmd.velocity[0] + self.velocity_correction[0],
+                    cmd.velocity[1] + self.velocity_correction[1],
+                ],
+            };
+            let fs = if self.phase == WalkPhase::Stopping {
+                self.planner.plan_capture(&inp, c.stop_margin)
+            } else {
+                self.planner.plan(&inp)
+            };
+            // On a solver failure the previous trajectory is kept.
+            let _ = self.swing[f].update(time, fs.position, fs.yaw);
+            swing_solve_time += self.swing[f].last_solve_time;
+            let s = self.swing[f].sample(time);
+            swing_ref[f] = Some(SwingRef {
+                position: Ref3 {
+                    pos: s.pos.into(),
+                    vel: s.vel.into(),
+                    acc: s.acc.into(),
+                },
+                yaw: s.yaw,
+                yaw_rate: s.yaw_rate,
+            });
+            footstep = Some(fs.position);
+            self.footstep = Some(fs);
+        }
+
+        // Step 6: CoM height (constant at LOP 1, Eqs. 3.33–3.41 otherwise).
+        let swing_phase = (0..2)
+            .filter(|&f| !desired[f])
+            .map(|f| self.gait.timing(f).swing_phase)
+            .next()
+            .unwrap_or(0.0);
+        let z = self.com_height.step(
+            self.ground_z + self.nominal_height,
+            self.gait.swing_time(),
+            self.gait.lift_off_percentage(),
+            !desired[0] && !desired[1],
+            swing_phase,
+            dt,
+        );
+        let (com_pos, com_vel, params) = match self.phase {
+            WalkPhase::Shift => {
+                let (s, ds) = min_jerk((time - self.phase_since) / c.start_shift_time);
+                let d = self.shift_to - self.shift_from;
+                let mut pos = self.shift_from + d * s;
+                pos.z = z.z;
+                let mut vel = d * (ds / c.start_shift_time);
+                vel.z = z.vz;
+                (pos, vel, self.double_support)
+            }
+            WalkPhase::Stopped => {
+                let mut pos = st.com;
+                pos.z = z.z;
+                (pos, Vec3::new(0.0, 0.0, z.vz), self.double_support)
+            }
+            _ => {
+                let (s, co) = self.heading.sin_cos();
+                let v = cmd.velocity;
+                let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
+                (Vec3::new(st.com.x, st.com.y, z.z), vel, c.wbc)
+            }
+        };
+        let _ = self.wbc.set_params(params);
+
+        // Step 7: the whole-body QP.
+        let contact = [desired[0], desired[0], desired[1], desired[1]];
+        let body_rotation = rpy_to_matrix([cmd.rpy[0], cmd.rpy[1], self.heading + cmd.rpy[2]]);
+        let yaw_rate = if stepping { cmd.yaw_rate } else { 0.0 };
+        let inp = WbcInput {
+            q: &self.q,
+            v: &self.v,
+            contact,
+            com: Ref3 {
+                pos: com_pos,
+                vel: com_vel,
+                acc: Vec3::new(0.0, 0.0, z.az),
+            },
+            body_rotation,
+            body_angular: (Vec3::new(0.0, 0.0, yaw_rate), Vec3::zeros()),
+            stance_points: self.stance_points,
+            swing: swing_ref,
+            arm_posture: core::array::from_fn(|i| self.posture[10 + i]),
+            head_posture: [self.posture[18], self.posture[19]],
+        };
+        let result = self.wbc.solve_prepared(model, &inp);
+        let mut report = WalkReport {
+            phase: self.phase,
+            com_target: com_pos.into(),
+            com: st.com.into(),
+            info: None,
+            desired_contact: desired,
+            swing_phase: self.swing_phase(),
+            footstep,
+            velocity: [cmd.velocity[0], cmd.velocity[1], cmd.yaw_rate],
+            swing_solve_time,
+        };
+        let sol = match result {
+            Ok(s) => s,
+            Err(_) => {
+                self.last = None;
+                return Err(report);
+            }
+        };
+        report.info = Some(sol.info);
+        self.last = Some(sol);
+        let leak = (self.integrator_leak * dt).min(1.0);
+        for k in 0..N_JOINTS {
+            let qdd = sol.qdd[6 + k];
+            self.dq_des[k] += qdd * dt;
+            self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
+            self.q_des[k] += self.dq_des[k] * dt + 0.5 * qdd * dt * dt;
+            self.q_des[k] += (q[k] - self.q_des[k]) * leak;
+            let e = self.max_tracking_error;
+            self.q_des[k] = self.q_des[k]
+                .clamp(q[k] - e, q[k] + e)
+                .clamp(self.lower[k], self.upper[k]);
+        }
+        out.q_des = self.q_des;
+        out.dq_des = self.dq_des;
+        out.tau_ff = sol.tau;
+        out.kp = c.kp;
+        out.kd = c.kd;
+        out.mode = CommandMode::Command;
+        Ok(report)
+    }
+}
