@@ -390,6 +390,22 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
     status.wbc_solve_time_max_ns = (st.solve_time_max * 1e9) as u64;
     status.wbc_deadline_misses = st.deadline_misses;
     status.plan_time_ns = c.plan().map_or(0, |p| (p.step_time * 1e9) as u64);
+    match c.plan().and_then(|p| p.walk) {
+        Some(w) => {
+            status.walk_velocity = w.velocity;
+            status.footstep = w.footstep.unwrap_or([0.0; 3]);
+            status.swing_phase = w.swing_phase.map(|s| s.unwrap_or(-1.0));
+            status.walk_phase = w.phase as u8;
+            status.desired_contact = w.desired_contact.map(u8::from);
+        }
+        None => {
+            status.walk_velocity = [0.0; 3];
+            status.footstep = [0.0; 3];
+            status.swing_phase = [-1.0; 2];
+            status.walk_phase = 0;
+            status.desired_contact = [0; 2];
+        }
+    }
     match c.plan().and_then(|p| p.wbc) {
         Some(w) => {
             status.wbc_solve_time_ns = (w.solve_time * 1e9) as u64;

@@ -32,8 +32,9 @@ use crate::config::WalkConfig;
 use crate::stand::min_jerk;
 use crate::{JointCommandOut, PlanInput};
 
-/// Where WALK is.
+/// Where WALK is (`ControllerStatus::walk_phase` carries it as its discriminant).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
 pub enum WalkPhase {
     /// Not entered.
     #[default]

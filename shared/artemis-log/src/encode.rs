@@ -419,6 +419,31 @@ impl LogMessage for ControllerStatus {
             "1 if the last WBC step used the fallback instead of a QP solution",
             self.wbc_fallback_active as u64,
         );
+        v.f64s(
+            "walk_velocity",
+            "WALK's filtered velocity command [vx, vy, yaw_rate], heading frame",
+            &self.walk_velocity,
+        );
+        v.f64s(
+            "footstep",
+            "swinging foot's planned footstep in the world [x, y, z], m",
+            &self.footstep,
+        );
+        v.f64s(
+            "swing_phase",
+            "swing phase [left, right]; -1 in stance",
+            &self.swing_phase,
+        );
+        v.u64(
+            "walk_phase",
+            "WALK phase: 0 not walking, 1 weight shift, 2 stepping, 3 stopping, 4 stopped",
+            self.walk_phase as u64,
+        );
+        v.u8s(
+            "desired_contact",
+            "gait scheduler's desired contact [left, right] (1 = stance)",
+            &self.desired_contact,
+        );
     }
 }
 

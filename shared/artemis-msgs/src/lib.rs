@@ -413,6 +413,13 @@ message! {
         pub wbc_deadline_misses: u64,
         /// Compute time of the last 500 Hz step (estimation, model quantities, QP), ns.
         pub plan_time_ns: u64,
+        /// WALK's filtered velocity command `[vx, vy, yaw_rate]`, heading frame (Pseudocode 4
+        /// step 2; zero outside WALK).
+        pub walk_velocity: [f64; 3],
+        /// The swinging foot's planned footstep in the world, m (zero when no foot swings).
+        pub footstep: [f64; 3],
+        /// Swing phase `[left, right]` (Section 3.2.2); −1 for a foot in stance or outside WALK.
+        pub swing_phase: [f64; 2],
         /// Interior-point iterations of the last whole-body QP.
         pub wbc_iterations: u32,
         /// [`SetpointField`] bits of the set-point fields the controller clamped (latest
@@ -426,8 +433,10 @@ message! {
         pub refused_request: u8,
         /// 1 if the last WBC step used the fallback instead of a QP solution.
         pub wbc_fallback_active: u8,
-        /// Explicit padding; always zero.
-        pub _pad: [u8; 3],
+        /// WALK phase: 0 not walking, 1 weight shift, 2 stepping, 3 stopping, 4 stopped.
+        pub walk_phase: u8,
+        /// Desired contact `[left, right]` from the gait scheduler (1 = stance).
+        pub desired_contact: [u8; 2],
     }
 }
 
@@ -790,7 +799,8 @@ const _: () = {
     assert!(size_of::<ImuSample>() == H + 8 + 80);
     assert!(size_of::<JointCommand>() == H + 8 + 5 * J + 8);
     assert!(size_of::<SafetyStatus>() == H + 48 + 8 + 64);
-    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 48 + 8 + 8);
+    // ... + WALK: walk_velocity, footstep (24 each), swing_phase (16).
+    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 48 + 64 + 8 + 8);
     assert!(size_of::<OperatorCommand>() == H + 64 + 8);
     assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 8);
     assert!(size_of::<SimPush>() == H + 32 + 32);

@@ -1,0 +1,227 @@
+//! WALK in lockstep MuJoCo with the state estimate in the loop (issue 11): one stack walks a
+//! scripted session the way an operator drives it, a 10 Hz stream of `OperatorCommand`s:
+//! stepping in place for 60 s, forward, backward, sideways, turning on the spot, back to
+//! stepping in place, then a BALANCE request that stops it into double support.
+//!
+//! "Falling" is the pelvis dropping below 0.6 m (standing height 0.88 m) or safety tripping.
+//! Velocities are measured on ground truth over the last 5 s of each segment.
+
+use std::time::{Duration, Instant};
+
+use artemis_integration::{Record, Stack};
+use artemis_msgs::{
+    ControllerStatus, FsmState, ModeRequest, OperatorCommand, SafetyState, SetpointField,
+    SimGroundTruth,
+};
+
+const TIMEOUT: Duration = Duration::from_secs(1500);
+const FALL_HEIGHT: f64 = 0.6;
+
+struct Run {
+    s: Stack,
+    op: artemis_bus::Publisher<OperatorCommand>,
+    rec: Record,
+    cmd: OperatorCommand,
+    next_op: Instant,
+}
+
+impl Run {
+    fn start(tag: &str, ticks: u64) -> Run {
+        let s = Stack::start_lockstep(tag, ticks, &[]);
+        let op = s
+            .bus
+            .publisher::<OperatorCommand>()
+            .expect("operator publisher");
+        let mut cmd = OperatorCommand::default();
+        cmd.set_mode_request(ModeRequest::Walk);
+        cmd.fields =
+            SetpointField::Vx as u32 | SetpointField::Vy as u32 | SetpointField::YawRate as u32;
+        Run {
+            s,
+            op,
+            rec: Record::default(),
+            cmd,
+            next_op: Instant::now(),
+        }
+    }
+
+    fn velocity(&mut self, vx: f64, vy: f64, yaw_rate: f64) {
+        self.cmd.vx = vx;
+        self.cmd.vy = vy;
+        self.cmd.yaw_rate = yaw_rate;
+    }
+
+    fn run_to(&mut self, tick: u64) {
+        let (op, cmd, next) = (&mut self.op, &mut self.cmd, &mut self.next_op);
+        let done = self.s.run_until(TIMEOUT, &mut self.rec, |t| {
+            if Instant::now() >= *next {
+                *next = Instant::now() + Duration::from_millis(100);
+                cmd.header.seq += 1;
+                cmd.header.stamp_ns = artemis_bus::monotonic_ns();
+                let _ = op.publish(cmd);
+            }
+            t.header.seq >= tick
+        });
+        assert!(
+            done.is_some(),
+            "sim did not reach {tick}: {}",
+            self.s.log("sim")
+        );
+    }
+
+    fn first_tick_in(&self, state: FsmState) -> u64 {
+        self.rec
+            .controller
+            .iter()
+            .find(|c| c.state() == Ok(state))
+            .unwrap_or_else(|| panic!("never reached {state:?}: {}", self.s.log("controller")))
+            .tick
+    }
+
+    fn statuses(&self, from: u64, to: u64) -> impl Iterator<Item = &ControllerStatus> {
+        self.rec
+            .controller
+            .iter()
+            .filter(move |c| c.tick >= from && c.tick <= to)
+    }
+
+    fn truth(&self, from: u64, to: u64) -> Vec<&SimGroundTruth> {
+        self.rec
+            .truth
+            .iter()
+            .filter(|t| t.header.seq >= from && t.header.seq <= to)
+            .collect()
+    }
+
+    /// No fall and no safety trip up to `until`; the controller in `state` from `from`.
+    fn assert_walking(&self, from: u64, until: u64, state: FsmState) {
+        let trip = self
+            .rec
+            .safety
+            .iter()
+            .find(|st| st.tick <= until && st.state() != Ok(SafetyState::Ok));
+        assert!(
+            trip.is_none(),
+            "safety tripped: {}\n{}",
+            trip.unwrap().reason(),
+            self.s.log("controller")
+        );
+        for t in self.rec.truth.iter().filter(|t| t.header.seq <= until) {
+            assert!(
+                t.base_position[2] > FALL_HEIGHT,
+                "fell: pelvis at {:?} on tick {}",
+                t.base_position,
+                t.header.seq
+            );
+        }
+        for c in self.statuses(from, until) {
+            assert_eq!(c.state(), Ok(state), "left {state:?} on tick {}", c.tick);
+        }
+    }
+
+    /// Mean ground-truth velocity `[vx, vy, yaw rate]` (world) over `[from, to]`.
+    fn mean_velocity(&self, from: u64, to: u64) -> [f64; 3] {
+        let tr = self.truth(from, to);
+        let (a, b) = (tr.first().expect("truth"), tr.last().expect("truth"));
+        let dt = (b.header.seq - a.header.seq) as f64 * 1e-3;
+        // Unwrapped yaw over the window.
+        let mut yaw_total = 0.0;
+        for w in tr.windows(2) {
+            let d = yaw(w[1].base_quat) - yaw(w[0].base_quat);
+            yaw_total += (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
+        }
+        [
+            (b.base_position[0] - a.base_position[0]) / dt,
+            (b.base_position[1] - a.base_position[1]) / dt,
+            yaw_total / dt,
+        ]
+    }
+
+    /// Touchdowns (desired contact 0 → 1) in `[from, to]`.
+    fn touchdowns(&self, from: u64, to: u64) -> usize {
+        let mut prev: Option<[u8; 2]> = None;
+        let mut n = 0;
+        for c in self.statuses(from, to) {
+            if let Some(p) = prev {
+                n += (0..2)
+                    .filter(|&f| p[f] == 0 && c.desired_contact[f] == 1)
+                    .count();
+            }
+            prev = Some(c.desired_contact);
+        }
+        n
+    }
+}
+
+fn yaw(q: [f64; 4]) -> f64 {
+    let [x, y, z, w] = q;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+fn within(measured: f64, wanted: f64, share: f64) -> bool {
+    (measured - wanted).abs() <= share * wanted.abs()
+}
+
+#[test]
+fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
+    // Segment ends, s of sim time after WALK starts.
+    const IN_PLACE: f64 = 60.0;
+    const SEG: f64 = 12.0;
+    let mut r = Run::start("walk", 200_000);
+    r.velocity(0.0, 0.0, 0.0);
+    // STAND → BALANCE → WALK (a walk request goes through both).
+    r.run_to(6000);
+    let t0 = r.first_tick_in(FsmState::Walk);
+    let at = |s: f64| t0 + (s * 1000.0) as u64;
+
+    r.run_to(at(IN_PLACE));
+    r.assert_walking(t0, at(IN_PLACE), FsmState::Walk);
+    let steps = r.touchdowns(t0, at(IN_PLACE));
+    // Swing time 0.45 s, one foot at a time: ~133 touchdowns in 60 s.
+    assert!(steps >= 120, "{steps} touchdowns in {IN_PLACE} s");
+    let v = r.mean_velocity(at(IN_PLACE - 30.0), at(IN_PLACE));
+    assert!(
+        v[0].hypot(v[1]) < 0.05,
+        "drift while stepping in place: {v:?}"
+    );
+    eprintln!("in place: {steps} touchdowns in {IN_PLACE} s, drift {v:.3?}");
+
+    let mut end = IN_PLACE;
+    for (name, cmd, axis) in [
+        ("forward", [0.3, 0.0, 0.0], 0),
+        ("backward", [-0.2, 0.0, 0.0], 0),
+        ("sideways", [0.0, 0.15, 0.0], 1),
+        ("turning", [0.0, 0.0, 0.3], 2),
+    ] {
+        r.velocity(cmd[0], cmd[1], cmd[2]);
+        let start = end;
+        end += SEG;
+        r.run_to(at(end));
+        r.assert_walking(t0, at(end), FsmState::Walk);
+        let v = r.mean_velocity(at(end - 5.0), at(end));
+        eprintln!("{name}: commanded {cmd:?}, measured {v:.3?}");
+        assert!(
+            within(v[axis], cmd[axis], 0.1),
+            "{name}: commanded {cmd:?}, measured {v:?} over the last 5 s of {start}..{end} s"
+        );
+    }
+
+    // Stop: step in place, then ask for BALANCE.
+    r.velocity(0.0, 0.0, 0.0);
+    end += 5.0;
+    r.run_to(at(end));
+    r.cmd.set_mode_request(ModeRequest::Balance);
+    end += 10.0;
+    r.run_to(at(end));
+    let balance = r
+        .statuses(at(end - 10.0), at(end))
+        .find(|c| c.state() == Ok(FsmState::Balance))
+        .map(|c| c.tick)
+        .unwrap_or_else(|| panic!("never stopped into BALANCE: {}", r.s.log("controller")));
+    r.assert_walking(balance, at(end), FsmState::Balance);
+    eprintln!(
+        "stopped into BALANCE {:.2} s after the request",
+        (balance - at(end - 10.0)) as f64 * 1e-3
+    );
+}

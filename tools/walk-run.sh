@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# A logged lockstep WALK run for docs/LOCOMOTION.md, then its analysis.
+#
+# The `sim-logged` profile in lockstep (sim with CV7 IMU noise, safety, controller with the
+# estimate in the loop, MCAP logger), driven the way an operator would with `artemis command`
+# and pushes at the pelvis (`artemis-bus-probe push`), at these sim times:
+#   ~3 s    STAND -> BALANCE -> WALK (a walk request), stepping in place
+#   20 s    vx 0.2 m/s    30 s  0.4 m/s    40 s  0.6 m/s (held 20 s)
+#   60 s    vx 0          70, 74 s   pushes while stepping in place (forward, left)
+#   80 s    BALANCE: the robot stops into double support
+#   90 s    stop; the log is written to LOG (default logs/walk.mcap) and analysed into LOG's
+#           folder (`artemis-analyze LOG --out DIR`; `--from S --to S` analyses one phase).
+# The velocity command slews at the [walk.commands] limits, so each step is a short ramp.
+# Usage: tools/walk-run.sh [LOG] [PUSH_N]   (needs `cargo build --release --bins`)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+log="${1:-logs/walk.mcap}"
+push_n="${2:-60}"
+mkdir -p logs "$(dirname "$log")"
+run="$(mktemp -d)"
+export ARTEMIS_IOX_PREFIX="walkrun$$_"
+sup=(target/release/artemis --run-dir "$run")
+probe=(target/release/artemis-bus-probe)
+
+"${sup[@]}" up --lockstep --profile sim-logged --quiet >"$run/up.log" 2>&1 &
+up_pid=$!
+trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
+
+tick() {
+    "${sup[@]}" status --json 2>/dev/null |
+        python3 -c 'import json,sys
+try: print((json.load(sys.stdin).get("robot") or {}).get("joint_state_tick") or 0)
+except Exception: print(0)'
+}
+at() { # wait for sim tick $1 (1 tick = 1 ms of sim time)
+    while (($(tick) < $1)); do sleep 0.02; done
+}
+
+at 1
+echo "walk-run: process set up (log: $log)"
+"${sup[@]}" command --mode walk --vx 0 --vy 0 --yaw-rate 0 >/dev/null
+for step in "20000 0.2" "30000 0.4" "40000 0.6" "60000 0"; do
+    read -r t vx <<<"$step"
+    at "$t"
+    "${sup[@]}" command --vx "$vx" >/dev/null
+done
+for push in "70000 $push_n 0" "74000 0 $push_n"; do
+    read -r t fx fy <<<"$push"
+    at "$t"
+    "${probe[@]}" push body "$fx" "$fy" 0 0.1 >/dev/null
+done
+at 80000
+"${sup[@]}" command --mode balance >/dev/null
+at 90000
+"${sup[@]}" status
+"${sup[@]}" down >/dev/null
+wait "$up_pid" || true
+trap - EXIT
+if [[ "$log" != logs/sim.mcap ]]; then
+    mv logs/sim.mcap "$log"
+fi
+out="$(dirname "$log")/$(basename "$log" .mcap)-analysis"
+target/release/artemis-analyze "$log" --out "$out"
