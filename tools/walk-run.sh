@@ -16,7 +16,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 log="${1:-logs/walk.mcap}"
-push_n="${2:-60}"
+push_n="${2:-40}"
 mkdir -p logs "$(dirname "$log")"
 run="$(mktemp -d)"
 export ARTEMIS_IOX_PREFIX="walkrun$$_"
@@ -39,7 +39,9 @@ at() { # wait for sim tick $1 (1 tick = 1 ms of sim time)
 
 at 1
 echo "walk-run: process set up (log: $log)"
-"${sup[@]}" command --mode walk --vx 0 --vy 0 --yaw-rate 0 >/dev/null
+# WALK is reached through STAND and BALANCE, later than `artemis command` waits for it to be
+# in force (it then exits non-zero with the mode pending); the stream carries the request on.
+"${sup[@]}" command --mode walk --vx 0 --vy 0 --yaw-rate 0 >/dev/null || true
 for step in "20000 0.2" "30000 0.4" "40000 0.6" "60000 0"; do
     read -r t vx <<<"$step"
     at "$t"
@@ -51,7 +53,7 @@ for push in "70000 $push_n 0" "74000 0 $push_n"; do
     "${probe[@]}" push body "$fx" "$fy" 0 0.1 >/dev/null
 done
 at 80000
-"${sup[@]}" command --mode balance >/dev/null
+"${sup[@]}" command --mode balance >/dev/null || true
 at 90000
 "${sup[@]}" status
 "${sup[@]}" down >/dev/null

@@ -225,3 +225,73 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
         (balance - at(end - 10.0)) as f64 * 1e-3
     );
 }
+
+/// Fastest forward speed the controller sustains for 20 s (ramped at the `[walk.commands]`
+/// slew limit), stated in the README and `docs/LOCOMOTION.md`.
+const TOP_SPEED: f64 = 0.6;
+/// Largest impulse survived while stepping in place, at random gait phase and direction:
+/// `PUSH_N` for 0.1 s at the pelvis (README, "Walking").
+const PUSH_N: f64 = 40.0;
+
+#[test]
+fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
+    let mut r = Run::start("walkfast", 200_000);
+    let mut push =
+        r.s.bus
+            .publisher::<artemis_msgs::SimPush>()
+            .expect("push publisher");
+    r.velocity(0.0, 0.0, 0.0);
+    r.run_to(6000);
+    let t0 = r.first_tick_in(FsmState::Walk);
+    let at = |s: f64| t0 + (s * 1000.0) as u64;
+    r.run_to(at(3.0));
+    // Ramp: the slew limiter takes TOP_SPEED / 0.3 m/s² = 2 s; settle, then hold 20 s.
+    r.velocity(TOP_SPEED, 0.0, 0.0);
+    r.run_to(at(8.0));
+    r.run_to(at(28.0));
+    r.assert_walking(t0, at(28.0), FsmState::Walk);
+    let v = r.mean_velocity(at(8.0), at(28.0));
+    eprintln!("top speed: commanded {TOP_SPEED}, measured {v:.3?} over 20 s");
+    assert!(within(v[0], TOP_SPEED, 0.1), "{v:?}");
+
+    // Back to stepping in place, then pushes at random phase and direction.
+    r.velocity(0.0, 0.0, 0.0);
+    r.run_to(at(36.0));
+    // A fixed seed: the same phases every run (lockstep is deterministic up to wall-clock
+    // operator timing).
+    let mut seed = 0x9e37_79b9_u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % 10_000) as f64 / 10_000.0
+    };
+    let mut t = 36.0;
+    for k in 0..4 {
+        // Random phase: up to one stride (0.9 s) late; random direction.
+        t += 4.0 + 0.9 * next();
+        let angle = std::f64::consts::TAU * next();
+        r.run_to(at(t));
+        let (fx, fy) = (PUSH_N * angle.cos(), PUSH_N * angle.sin());
+        push.publish(&artemis_msgs::SimPush::new("body", [fx, fy, 0.0], 0.1))
+            .expect("push");
+        eprintln!(
+            "push {k}: {PUSH_N} N x 0.1 s at {:.0}°, t {t:.2} s",
+            angle.to_degrees()
+        );
+    }
+    t += 5.0;
+    r.run_to(at(t));
+    r.assert_walking(t0, at(t), FsmState::Walk);
+    // The sim's status line counts the pushes it applied.
+    let log = r.s.log("sim");
+    let applied = log.lines().rev().find_map(|l| {
+        l.split("pushes ")
+            .nth(1)?
+            .split_whitespace()
+            .next()?
+            .parse::<u32>()
+            .ok()
+    });
+    assert_eq!(applied, Some(4), "pushes applied per the sim: {log}");
+}
