@@ -96,6 +96,8 @@ struct WalkFile {
     height_rate: f64,
     stride_velocity_gain: f64,
     max_velocity_correction: f64,
+    #[serde(default)]
+    posture: BTreeMap<String, f64>,
     commands: artemis_locomotion::commands::CommandConfig,
     gait: artemis_locomotion::gait::GaitConfig,
     footstep: artemis_locomotion::footstep::FootstepConfig,
@@ -130,6 +132,9 @@ pub struct WalkConfig {
     pub stride_velocity_gain: f64,
     /// Bound of that correction [m/s].
     pub max_velocity_correction: f64,
+    /// Arm and head posture targets in WALK: the standing posture with `[walk] posture`'s
+    /// overrides (arms held wider, clear of the swinging thighs).
+    pub posture: [f64; N_JOINTS],
     /// Operator-command filter (Pseudocode 4 step 2).
     pub commands: artemis_locomotion::commands::CommandConfig,
     /// Gait (Eq. 3.6).
@@ -338,6 +343,15 @@ impl ControllerConfig {
         let (bkp, bkd) = parse_gains(&f.balance.gains, "balance.gains", &invalid)?;
         let (wkp, wkd) = parse_gains(&f.walk.gains, "walk.gains", &invalid)?;
         let w = &f.walk;
+        let mut walk_posture = stand_posture;
+        for (name, v) in &w.posture {
+            let i = joint_index(name)
+                .ok_or_else(|| invalid(format!("walk.posture.{name}"), "unknown joint".into()))?;
+            if !v.is_finite() {
+                return Err(invalid(format!("walk.posture.{name}"), "not finite".into()));
+            }
+            walk_posture[i] = *v;
+        }
         for (key, v) in [
             ("walk.min_balance_time", w.min_balance_time),
             ("walk.start_shift_time", w.start_shift_time),
@@ -456,6 +470,7 @@ impl ControllerConfig {
                 height_rate: w.height_rate,
                 stride_velocity_gain: w.stride_velocity_gain,
                 max_velocity_correction: w.max_velocity_correction,
+                posture: walk_posture,
                 commands: w.commands,
                 gait: w.gait,
                 footstep: w.footstep,

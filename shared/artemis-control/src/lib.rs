@@ -198,7 +198,7 @@ impl Planner {
             wbc,
             config.walk,
             config.balance.wbc,
-            config.stand_posture,
+            config.walk.posture,
             (
                 config.balance.integrator_leak,
                 config.balance.max_tracking_error,
@@ -613,7 +613,10 @@ impl Controller {
         // Between 500 Hz steps the references move on at the planned rate.
         let dt = (inp.time - t_plan).clamp(0.0, 0.004);
         for k in 0..N_JOINTS {
-            wbc.q_des[k] += wbc.dq_des[k] * dt;
+            // Within the soft limits: safety rejects a reference beyond them (a knee
+            // straightening at speed walked its reference past the limit between steps).
+            wbc.q_des[k] = (wbc.q_des[k] + wbc.dq_des[k] * dt)
+                .clamp(self.model.lower_limits[k], self.model.upper_limits[k]);
         }
         let (s, _) = min_jerk((inp.time - self.state_since) / self.config.balance.handover_time);
         for k in 0..N_JOINTS {
