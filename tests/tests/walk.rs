@@ -3,7 +3,8 @@
 //! stepping in place for 60 s, forward, backward, sideways, turning on the spot, back to
 //! stepping in place, then a BALANCE request that stops it into double support.
 //!
-//! "Falling" is the pelvis dropping below 0.6 m (standing height 0.88 m) or safety tripping.
+//! "Falling" is the pelvis dropping below 0.6 m (standing height 0.88 m), any link other than
+//! the feet touching the ground (`SimGroundTruth::non_foot_contacts`), or safety tripping.
 //! Velocities are measured on ground truth over the last 5 s of each segment.
 
 use std::time::{Duration, Instant};
@@ -111,6 +112,11 @@ impl Run {
                 t.base_position[2] > FALL_HEIGHT,
                 "fell: pelvis at {:?} on tick {}",
                 t.base_position,
+                t.header.seq
+            );
+            assert_eq!(
+                t.non_foot_contacts, 0,
+                "fell: a link other than the feet touches the ground on tick {}",
                 t.header.seq
             );
         }

@@ -572,6 +572,11 @@ impl LogMessage for SimGroundTruth {
             "1 while the sim holds the robot in its initial state (no Command-mode command applied yet)",
             self.held as u64,
         );
+        v.u64(
+            "non_foot_contacts",
+            "contacts between the ground and links other than the feet after this step",
+            self.non_foot_contacts as u64,
+        );
     }
 }
 

@@ -570,8 +570,11 @@ message! {
         /// 1 while the sim holds the robot in its initial state (a gantry) because no
         /// `Command`-mode command has been applied yet.
         pub held: u8,
+        /// Contacts between the ground (floor or terrain) and links other than the feet after
+        /// this step (saturates at 255): a fall, or a knee or hand on the ground.
+        pub non_foot_contacts: u8,
         /// Explicit padding; always zero.
-        pub _pad: [u8; 6],
+        pub _pad: [u8; 5],
     }
 }
 

@@ -298,6 +298,36 @@ impl MujocoSim {
         gt.base_ang_vel = [qvel[d + 3], qvel[d + 4], qvel[d + 5]];
         gt.sim_time_ns = self.time_ns();
         gt.sim_tick = self.steps;
+        gt.non_foot_contacts = self.non_foot_ground_contacts().min(255) as u8;
+    }
+
+    /// Links other than the feet in contact with the ground (any geom of the world body: the
+    /// floor and scene terrain) after the last step: the "fell" criterion of the walking
+    /// tests. Allocation-free.
+    pub fn non_foot_ground_contacts(&self) -> u32 {
+        let bodyid = self.data.model().geom_bodyid();
+        let is_foot = |b: usize| {
+            self.body_names
+                .get(b)
+                .is_some_and(|n| n == "left_foot" || n == "right_foot")
+        };
+        let mut n = 0;
+        for c in self.data.contact() {
+            let (Some(&b1), Some(&b2)) = (
+                bodyid.get(c.geom[0] as usize),
+                bodyid.get(c.geom[1] as usize),
+            ) else {
+                continue;
+            };
+            let other = match (b1, b2) {
+                (0, b) | (b, 0) => b as usize,
+                _ => continue,
+            };
+            if other != 0 && !is_foot(other) {
+                n += 1;
+            }
+        }
+        n
     }
 
     /// Drives the joints with `t` for one time step: τ = clamp(tau0 − kp·q − kd·q̇), evaluated by

@@ -77,3 +77,25 @@ fn artemis_stands_from_the_stand_keyframe_under_plain_joint_pd() {
     assert!((imu.accel[2] - 9.81).abs() < 0.5, "{:?}", imu.accel);
     assert!(sim.site_position("left_toe").unwrap()[2] < 0.05);
 }
+
+#[test]
+fn only_the_feet_touch_the_ground_standing_and_more_once_the_robot_collapses() {
+    let mut sim = load();
+    sim.reset_to_keyframe("stand").unwrap();
+    let mut gt = SimGroundTruth::default();
+    // Standing on the keyframe: the soles touch, nothing else.
+    sim.step(&DriveTargets::default());
+    sim.fill_ground_truth(&mut gt);
+    assert_eq!(gt.non_foot_contacts, 0);
+    // No torque: the robot folds up and lies on the floor within 3 s.
+    for _ in 0..3000 {
+        sim.step(&DriveTargets::default());
+    }
+    sim.fill_ground_truth(&mut gt);
+    assert!(
+        gt.non_foot_contacts > 0,
+        "collapsed (pelvis at {:.3} m) with no link but the feet on the ground",
+        gt.base_position[2]
+    );
+    assert!(gt.base_position[2] < 0.5);
+}
