@@ -1,11 +1,14 @@
 //! `artemis-sim`: the simulation interface process (Section 3.1.2).
 //!
 //! ```text
-//! artemis-sim [--config FILE] [--model FILE] [--lockstep | --realtime] [--wait-ms MS]
+//! artemis-sim [--config FILE] [--model FILE] [--scene NAME_OR_FILE] [--lockstep | --realtime] [--wait-ms MS]
 //!             [--max-ticks N] [--bus-prefix P] [--status-every N] [--no-safety]
 //!             [--fault-error-byte JOINT:TICK:BYTE] [--rt-priority N]
 //! ```
 //! Defaults come from `config/sim.toml` (if present) and are overridden by the flags.
+//! `--scene NAME` is `scenes/NAME.toml` beside the config file (`config/scenes/NAME.toml`);
+//! a value with a `/` or ending in `.toml` is a file path. `flat` (the default) is the model's
+//! floor alone and needs no file.
 //! The iceoryx2 prefix is `--bus-prefix`, else `$ARTEMIS_IOX_PREFIX`, else `artemis_`.
 //! Exit codes: 0 stopped (signal or --max-ticks), 1 bad arguments/config/model, 2 bus failure.
 use std::path::PathBuf;
@@ -13,15 +16,17 @@ use std::process::ExitCode;
 
 use artemis_bus::{Bus, BusConfig};
 use artemis_msgs::AppliedMode;
-use artemis_sim::{ErrorByteFault, MujocoSim, SimConfig, SimMode, SimRunner};
+use artemis_sim::{ErrorByteFault, MujocoSim, Scene, SimConfig, SimMode, SimRunner};
 
-const USAGE: &str = "usage: artemis-sim [--config FILE] [--model FILE] [--lockstep | --realtime] \
+const USAGE: &str = "usage: artemis-sim [--config FILE] [--model FILE] [--scene NAME_OR_FILE] \
+[--lockstep | --realtime] \
 [--wait-ms MS] [--max-ticks N] [--bus-prefix P] [--status-every N] [--no-safety] \
 [--fault-error-byte JOINT:TICK:BYTE] [--rt-priority N]";
 
 struct Args {
     config: Option<PathBuf>,
     model: Option<String>,
+    scene: Option<String>,
     mode: Option<SimMode>,
     wait_ms: Option<f64>,
     max_ticks: Option<u64>,
@@ -36,6 +41,7 @@ fn parse_args() -> Result<Args, String> {
     let mut a = Args {
         config: None,
         model: None,
+        scene: None,
         mode: None,
         wait_ms: None,
         max_ticks: None,
@@ -51,6 +57,7 @@ fn parse_args() -> Result<Args, String> {
         match arg.as_str() {
             "--config" => a.config = Some(value("--config")?.into()),
             "--model" => a.model = Some(value("--model")?),
+            "--scene" => a.scene = Some(value("--scene")?),
             "--lockstep" => a.mode = Some(SimMode::Lockstep),
             "--realtime" => a.mode = Some(SimMode::RealTime),
             "--wait-ms" => a.wait_ms = Some(number(&value("--wait-ms")?, "--wait-ms")?),
@@ -104,20 +111,24 @@ fn parse_fault(s: &str) -> Result<ErrorByteFault, String> {
     })
 }
 
-fn load_config(a: &Args) -> Result<SimConfig, String> {
-    let mut cfg = match &a.config {
+/// The configuration and the folder scene names resolve in (`scenes/` beside the file).
+fn load_config(a: &Args) -> Result<(SimConfig, PathBuf), String> {
+    let default = PathBuf::from("config/sim.toml");
+    let file = a.config.clone().or(default.exists().then_some(default));
+    let mut cfg = match &file {
         Some(p) => SimConfig::load(p).map_err(|e| e.to_string())?,
-        None => {
-            let p = PathBuf::from("config/sim.toml");
-            if p.exists() {
-                SimConfig::load(&p).map_err(|e| e.to_string())?
-            } else {
-                SimConfig::default()
-            }
-        }
+        None => SimConfig::default(),
     };
+    let scenes_dir = file
+        .as_deref()
+        .and_then(|p| p.parent())
+        .map(|d| d.join("scenes"))
+        .unwrap_or_else(|| PathBuf::from("config/scenes"));
     if let Some(m) = &a.model {
         cfg.model = m.clone();
+    }
+    if let Some(s) = &a.scene {
+        cfg.scene = s.clone();
     }
     if let Some(m) = a.mode {
         cfg.mode = m;
@@ -132,7 +143,7 @@ fn load_config(a: &Args) -> Result<SimConfig, String> {
         cfg.defence.require_safety = false;
     }
     cfg.validate("command line").map_err(|e| e.to_string())?;
-    Ok(cfg)
+    Ok((cfg, scenes_dir))
 }
 
 fn main() -> ExitCode {
@@ -143,14 +154,28 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let cfg = match load_config(&args) {
+    let (cfg, scenes_dir) = match load_config(&args) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("artemis-sim: {e}");
             return ExitCode::from(1);
         }
     };
-    let sim = match MujocoSim::load(cfg.model.as_ref()) {
+    let scene_file = Scene::resolve(&cfg.scene, &scenes_dir);
+    // `flat` needs no file: run without config/ (e.g. from a crate folder) on the bare floor.
+    let scene = if cfg.scene == "flat" && !scene_file.exists() {
+        Ok(Scene::flat())
+    } else {
+        Scene::load(&scene_file)
+    };
+    let scene = match scene {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("artemis-sim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let sim = match MujocoSim::load_with_scene(cfg.model.as_ref(), &scene) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("artemis-sim: {e}");
@@ -192,12 +217,15 @@ fn main() -> ExitCode {
         }
     }
     eprintln!(
-        "artemis-sim: {} mode, model {}, bus prefix {:?}",
+        "artemis-sim: {} mode, model {}, scene {} ({}, {} static geoms), bus prefix {:?}",
         match cfg.mode {
             SimMode::Lockstep => "lockstep",
             SimMode::RealTime => "real-time",
         },
         cfg.model,
+        scene.name,
+        scene.origin,
+        scene.geoms.len(),
         bus_cfg.prefix
     );
     while !bus.termination_requested() && (cfg.max_ticks == 0 || runner.tick() <= cfg.max_ticks) {
@@ -212,7 +240,8 @@ fn main() -> ExitCode {
             let c = runner.counters();
             // No allocation in the loop: a missing command age prints as -1.
             eprintln!(
-                "artemis-sim: tick {} applied {}{} cmd_age {} misses ctrl/safety {}/{} invalid {} fallback {} overruns {} pushes {} refused {}",
+                "artemis-sim: scene {} tick {} applied {}{} cmd_age {} misses ctrl/safety {}/{} invalid {} fallback {} overruns {} pushes {} refused {}",
+                scene.name,
                 report.tick,
                 report.decision.applied,
                 if runner.is_held() { " (held)" } else { "" },

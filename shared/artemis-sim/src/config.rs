@@ -22,6 +22,9 @@ pub enum SimMode {
 pub struct SimConfig {
     /// MJCF model, relative to the working directory.
     pub model: String,
+    /// Terrain scene: a name (`config/scenes/NAME.toml`, beside this file) or a file path
+    /// ([`crate::scene`]). `flat` is the model's floor alone.
+    pub scene: String,
     /// Pacing mode.
     pub mode: SimMode,
     /// Stop after this many ticks (0 = run until SIGINT/SIGTERM).
@@ -101,6 +104,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             model: "models/artemis.xml".into(),
+            scene: "flat".into(),
             mode: SimMode::RealTime,
             max_ticks: 0,
             keyframe: String::new(),
@@ -244,6 +248,13 @@ impl SimConfig {
         }
         if let Err((key, v)) = self.imu.noise.validate() {
             return bad(key, v.to_string(), "must be finite and >= 0");
+        }
+        if self.scene.trim().is_empty() {
+            return bad(
+                "scene",
+                "\"\"".into(),
+                "must name a scene (e.g. \"flat\") or a file",
+            );
         }
         for (name, q) in &self.initial_posture {
             if artemis_joints::joint_index(name).is_none() {

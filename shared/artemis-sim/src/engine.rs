@@ -6,7 +6,9 @@ use artemis_joints::{JOINT_NAMES, N_JOINTS};
 use artemis_msgs::{ImuSample, JointState, SimGroundTruth};
 
 use crate::drive::DriveTargets;
+use crate::scene::{GEOM_PREFIX, Scene};
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::MjVfs;
 
 /// Names the sim looks up in the MJCF (see docs/CONTRACT.md).
 pub mod names {
@@ -100,6 +102,31 @@ impl MujocoSim {
         let model = MjModel::from_xml(path).map_err(|e| ModelError::Load {
             path: p.clone(),
             detail: format!("{e:?}"),
+        })?;
+        Self::from_model(model, &p)
+    }
+
+    /// Loads an MJCF file with the static geoms of `scene` added to its `<worldbody>`.
+    ///
+    /// The edited text is compiled from a virtual file of the same path, so MuJoCo resolves
+    /// the model's relative asset paths (meshes, textures) against the model's own folder, as
+    /// [`MujocoSim::load`] does, not against the working directory.
+    pub fn load_with_scene(path: &Path, scene: &Scene) -> Result<MujocoSim, ModelError> {
+        let p = path.display().to_string();
+        let load = |detail: String| ModelError::Load {
+            path: p.clone(),
+            detail,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| load(e.to_string()))?;
+        let xml = scene.insert_into(&text).map_err(|e| load(e.to_string()))?;
+        let mut vfs = MjVfs::new();
+        vfs.add_from_buffer(path, xml.as_bytes())
+            .map_err(|e| load(format!("virtual file: {e:?}")))?;
+        let model = MjModel::from_xml_vfs(path, &vfs).map_err(|e| {
+            load(format!(
+                "{e:?} (with scene {} from {})",
+                scene.name, scene.origin
+            ))
         })?;
         Self::from_model(model, &p)
     }
@@ -246,6 +273,42 @@ impl MujocoSim {
     pub fn site_position(&self, name: &str) -> Option<[f64; 3]> {
         let id = self.data.model().name_to_id(MjtObjBase::mjOBJ_SITE, name)?;
         Some(self.data.site_xpos()[id])
+    }
+
+    /// World position of geom `name`, m (tests and tools; not for the hot loop).
+    pub fn geom_position(&self, name: &str) -> Option<[f64; 3]> {
+        let id = self.data.model().name_to_id(MjtObjBase::mjOBJ_GEOM, name)?;
+        Some(self.data.geom_xpos()[id])
+    }
+
+    /// The smallest signed distance between a scene geom (`scene_…`) and a geom of the robot
+    /// (any body but the world), m, with both names; `None` if the model has no scene geoms or
+    /// nothing lies within 1 m. Negative means they intersect (tests and tools; allocates).
+    pub fn scene_clearance(&mut self) -> Option<(f64, String, String)> {
+        let model = self.data.model();
+        let n = model.ffi().ngeom as usize;
+        let body = model.geom_bodyid();
+        let name = |g: usize| {
+            model
+                .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
+                .unwrap_or("")
+                .to_owned()
+        };
+        let scene: Vec<usize> = (0..n)
+            .filter(|&g| body[g] == 0 && name(g).starts_with(GEOM_PREFIX))
+            .collect();
+        let robot: Vec<usize> = (0..n).filter(|&g| body[g] != 0).collect();
+        let names: Vec<String> = (0..n).map(name).collect();
+        let mut best: Option<(f64, usize, usize)> = None;
+        for &s in &scene {
+            for &r in &robot {
+                let d = self.data.geom_distance(s, r, 1.0, None);
+                if d < 1.0 && best.is_none_or(|(b, _, _)| d < b) {
+                    best = Some((d, s, r));
+                }
+            }
+        }
+        best.map(|(d, s, r)| (d, names[s].clone(), names[r].clone()))
     }
 
     /// Joint positions and velocities.

@@ -12,6 +12,7 @@
 //! - [`push`]: external pushes at a named body ([`artemis_msgs::SimPush`]).
 //! - [`runner`]: one tick, real-time or lockstep, wired to the bus.
 //! - [`config`]: the `config/sim.toml` schema.
+//! - [`scene`]: terrain scenes (`config/scenes/*.toml`) added to the model at load time.
 #![deny(missing_docs)]
 
 pub mod config;
@@ -21,8 +22,10 @@ pub mod imu_noise;
 pub mod lockstep;
 pub mod push;
 pub mod runner;
+pub mod scene;
 pub mod testing;
 
 pub use config::{SimConfig, SimMode};
 pub use engine::MujocoSim;
 pub use runner::{Counters, ErrorByteFault, SimRunner, TickReport};
+pub use scene::{Scene, SceneError};
