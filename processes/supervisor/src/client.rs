@@ -37,9 +37,13 @@ pub fn request(run_dir: &Path, req: &Request, timeout: Duration) -> Result<Respo
 /// Human-readable status table.
 pub fn format_status(s: &Status) -> String {
     let mut out = format!(
-        "profile {}{}  supervisor pid {}  up {:.1} s\n",
+        "profile {}{}{}  supervisor pid {}  up {:.1} s\n",
         s.profile,
         if s.lockstep { " (lockstep)" } else { "" },
+        s.scene
+            .as_deref()
+            .map(|n| format!("  scene {n}"))
+            .unwrap_or_default(),
         s.supervisor_pid,
         s.uptime_s
     );

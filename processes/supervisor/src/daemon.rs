@@ -54,6 +54,8 @@ pub struct DaemonOptions {
     pub profile: Profile,
     /// Use each process's `lockstep_command`.
     pub lockstep: bool,
+    /// Terrain scene handed to the processes with a `scene_option` (`up --scene`).
+    pub scene: Option<String>,
     /// Directory for the socket and the logs.
     pub run_dir: PathBuf,
     /// Print live status lines to stdout.
@@ -186,6 +188,14 @@ pub fn socket_path(run_dir: &Path) -> PathBuf {
     run_dir.join(SOCKET_NAME)
 }
 
+/// A scene's name as the sim reports it: the file stem of a path, else the name itself.
+pub fn scene_name(scene: &str) -> String {
+    Path::new(scene)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| scene.to_owned())
+}
+
 impl Daemon {
     /// Prepares the run directory and the control socket. Fails if another daemon is live there.
     pub fn new(opts: DaemonOptions, link: Box<dyn Link>) -> Result<Daemon, DaemonError> {
@@ -276,13 +286,18 @@ impl Daemon {
     pub fn run(mut self) -> Result<(), DaemonError> {
         install_signal_handlers();
         self.say(&format!(
-            "profile {:?}{}: {} processes; control socket {}",
+            "profile {:?}{}{}: {} processes; control socket {}",
             self.opts.profile.name,
             if self.opts.lockstep {
                 " (lockstep)"
             } else {
                 ""
             },
+            self.opts
+                .scene
+                .as_deref()
+                .map(|s| format!(", scene {}", scene_name(s)))
+                .unwrap_or_default(),
             self.procs.len(),
             self.socket_path.display()
         ));
@@ -362,7 +377,7 @@ impl Daemon {
         let profile_env = self.opts.profile.env.clone();
         let workdir = self.opts.profile.workdir.clone();
         let p = &mut self.procs[i];
-        let argv = p.spec.command_for(lockstep).to_vec();
+        let argv = p.spec.argv(lockstep, self.opts.scene.as_deref());
         let mut log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -646,6 +661,7 @@ impl Daemon {
         Status {
             profile: self.opts.profile.name.clone(),
             lockstep: self.opts.lockstep,
+            scene: self.opts.scene.as_deref().map(scene_name),
             supervisor_pid: std::process::id(),
             uptime_s: now_s(self.started),
             processes: self

@@ -13,9 +13,10 @@ use std::time::Duration;
 const USAGE: &str = "\
 usage: artemis [--run-dir DIR] [--config-dir DIR] COMMAND
 commands:
-  up [--profile NAME|PATH] [--lockstep] [--quiet]
+  up [--profile NAME|PATH] [--lockstep] [--scene NAME|FILE] [--quiet]
                          start the profile's processes (default profile: sim) and supervise
-                         them until Ctrl-C or `artemis down`
+                         them until Ctrl-C or `artemis down`; --scene picks the sim's terrain
+                         (config/scenes/NAME.toml, default flat)
   status [--json]        each process's pid and state, the safety state and the last trip
   kill PROCESS [--signal KILL|TERM|INT|HUP|STOP|CONT]
                          signal a process (default KILL); killed processes are not restarted
@@ -95,10 +96,15 @@ fn main() -> ExitCode {
             let profile = flags.value("--profile").unwrap_or_else(|| "sim".into());
             let lockstep = flags.switch("--lockstep");
             let quiet = flags.switch("--quiet");
+            let scene = flags.value("--scene");
             if let Some(e) = flags.leftover() {
                 return usage_error(&e);
             }
-            return up(&profile, lockstep, quiet, run_dir, &config_dir);
+            let scene = match scene.map(|s| resolve_scene(&s, &config_dir)).transpose() {
+                Ok(s) => s,
+                Err(e) => return usage_error(&e),
+            };
+            return up(&profile, lockstep, scene, quiet, run_dir, &config_dir);
         }
         "status" => Request::Status,
         "down" => Request::Down,
@@ -199,9 +205,25 @@ fn command(run_dir: &std::path::Path, setpoint: Setpoint, json: bool) -> ExitCod
     }
 }
 
+/// `up --scene NAME_OR_FILE`: a path if it contains `/` or ends in `.toml`, else
+/// `<config-dir>/scenes/NAME.toml` (the sim's own rule). The file must exist; the sim gets its
+/// absolute path, so a profile `workdir` does not change which file it reads.
+fn resolve_scene(scene: &str, config_dir: &std::path::Path) -> Result<String, String> {
+    let path = if scene.contains('/') || scene.ends_with(".toml") {
+        PathBuf::from(scene)
+    } else {
+        config_dir.join("scenes").join(format!("{scene}.toml"))
+    };
+    let abs = path
+        .canonicalize()
+        .map_err(|e| format!("--scene {scene:?}: no scene file {} ({e})", path.display()))?;
+    Ok(abs.display().to_string())
+}
+
 fn up(
     profile: &str,
     lockstep: bool,
+    scene: Option<String>,
     quiet: bool,
     run_dir: PathBuf,
     config_dir: &std::path::Path,
@@ -214,6 +236,15 @@ fn up(
             return ExitCode::FAILURE;
         }
     };
+    if scene.is_some() && !profile.processes.iter().any(|p| p.scene_option.is_some()) {
+        eprintln!(
+            "artemis: --scene: launch profile {} has no process that takes a scene \
+             (no scene_option in {})",
+            profile.name,
+            profile.path.display()
+        );
+        return ExitCode::from(2);
+    }
     let link: Box<dyn Link> = if profile.bus {
         match artemis_supervisor::bus::BusLink::open() {
             Ok(l) => Box::new(l),
@@ -228,6 +259,7 @@ fn up(
     let opts = DaemonOptions {
         profile,
         lockstep,
+        scene,
         run_dir,
         live_status: !quiet,
     };

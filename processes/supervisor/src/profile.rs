@@ -11,6 +11,7 @@
 //! name = "sim"
 //! command = ["target/release/artemis-sim", "--realtime"]
 //! lockstep_command = ["target/release/artemis-sim", "--lockstep"]   # optional, for `up --lockstep`
+//! scene_option = "--scene"   # optional: `up --scene X` appends `--scene X` to this process
 //! ready = { kind = "log", pattern = "ready", timeout_ms = 20000 }   # none | delay | log | service
 //! restart = { policy = "on-failure", max_restarts = 3, restart_delay_ms = 200,
 //!             max_restart_delay_ms = 5000, restart_window_s = 60 }
@@ -168,6 +169,8 @@ struct RawProcess {
     #[serde(default)]
     lockstep_command: Option<Vec<String>>,
     #[serde(default)]
+    scene_option: Option<String>,
+    #[serde(default)]
     ready: Option<Readiness>,
     #[serde(default)]
     restart: Option<RestartPolicy>,
@@ -226,6 +229,9 @@ pub struct ProcessSpec {
     pub command: Vec<String>,
     /// Program and arguments for `up --lockstep` (defaults to `command`).
     pub lockstep_command: Option<Vec<String>>,
+    /// The option through which this process takes a terrain scene (`--scene`): `up --scene X`
+    /// appends it and `X` to the command line.
+    pub scene_option: Option<String>,
     /// Readiness check.
     pub ready: Readiness,
     /// Restart policy.
@@ -245,6 +251,16 @@ impl ProcessSpec {
             (Some(c), true) => c,
             _ => &self.command,
         }
+    }
+
+    /// The command line for the given mode and terrain scene (`up --scene`).
+    pub fn argv(&self, lockstep: bool, scene: Option<&str>) -> Vec<String> {
+        let mut argv = self.command_for(lockstep).to_vec();
+        if let (Some(opt), Some(scene)) = (&self.scene_option, scene) {
+            argv.push(opt.clone());
+            argv.push(scene.to_owned());
+        }
+        argv
     }
 }
 
@@ -336,6 +352,14 @@ impl Profile {
             {
                 return Err(invalid(n, "lockstep_command must name a program".into()));
             }
+            if let Some(o) = &rp.scene_option
+                && !o.starts_with('-')
+            {
+                return Err(invalid(
+                    n,
+                    format!("scene_option {o:?} must be an option (e.g. \"--scene\")"),
+                ));
+            }
             let stop_signal = rp
                 .stop_signal
                 .unwrap_or_else(|| "TERM".into())
@@ -383,6 +407,7 @@ impl Profile {
                 name: rp.name,
                 command: rp.command,
                 lockstep_command: rp.lockstep_command,
+                scene_option: rp.scene_option,
                 ready,
                 restart,
                 stop_signal,
@@ -527,5 +552,34 @@ stop_signal = "SIGINT"
         let sim = Profile::from_file(Path::new(dir).join("sim.toml")).unwrap();
         let order: Vec<&str> = sim.processes.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(order, ["sim", "safety", "controller"]);
+        // Only the sim takes a scene.
+        let takes: Vec<&str> = sim
+            .processes
+            .iter()
+            .filter(|p| p.scene_option.is_some())
+            .map(|p| p.name.as_str())
+            .collect();
+        assert_eq!(takes, ["sim"]);
+        let hw = Profile::from_file(Path::new(dir).join("hardware.toml")).unwrap();
+        assert!(hw.processes.iter().all(|p| p.scene_option.is_none()));
+    }
+
+    #[test]
+    fn a_scene_is_appended_only_to_processes_that_take_one() {
+        let text = OK.replace(
+            "lockstep_command = [\"sleep\", \"200\"]",
+            "lockstep_command = [\"sleep\", \"200\"]\nscene_option = \"--scene\"",
+        );
+        let p = Profile::from_toml_str(&text, "t").unwrap();
+        let (a, b) = (&p.processes[0], &p.processes[1]);
+        assert_eq!(
+            a.argv(true, Some("/c/boxes.toml")),
+            ["sleep", "200", "--scene", "/c/boxes.toml"]
+        );
+        assert_eq!(a.argv(false, None), ["sleep", "100"]);
+        assert_eq!(b.argv(false, Some("/c/boxes.toml")), b.command);
+        let bad = text.replace("scene_option = \"--scene\"", "scene_option = \"scene\"");
+        let e = Profile::from_toml_str(&bad, "t").unwrap_err().to_string();
+        assert!(e.contains("scene_option") && e.contains("\"a\""), "{e}");
     }
 }

@@ -199,6 +199,9 @@ pub struct Status {
     pub profile: String,
     /// Started with `--lockstep`.
     pub lockstep: bool,
+    /// Terrain scene given to `up --scene` (None: each process's own default, flat in the sim).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
     /// The daemon's pid.
     pub supervisor_pid: u32,
     /// Seconds since `up`.
