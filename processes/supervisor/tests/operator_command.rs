@@ -332,7 +332,9 @@ fn the_cli_reports_the_set_point_in_force_what_was_clamped_and_a_refused_mode() 
     assert_eq!(sp.clamped, ["com_height", "pitch"]);
     assert_eq!(sp.refused_request.as_deref(), Some("Run"));
     let w = robot.wbc.unwrap();
-    assert!(w.solves > 100 && w.solve_time_ns == 400_000, "{w:?}");
+    // The fake counts one solve per tick of its own wall-clock loop: how many depends on how
+    // long the commands above took, so only that they arrive is checked.
+    assert!(w.solves > 10 && w.solve_time_ns == 400_000, "{w:?}");
     assert_eq!(s.operator.unwrap().mode_request, "Run");
     let human = String::from_utf8_lossy(&sup.cli(&["status"]).stdout).into_owned();
     assert!(
