@@ -27,8 +27,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// File name of the control socket inside the run directory.
-pub const SOCKET_NAME: &str = "supervisor.sock";
+pub use artemis_operator::{SOCKET_NAME, socket_path};
 
 static TERMINATE: AtomicBool = AtomicBool::new(false);
 
@@ -181,11 +180,6 @@ fn parse_signal(name: &str) -> Result<Signal, String> {
             "unknown signal {name:?} (use KILL, TERM, INT, HUP, STOP or CONT)"
         )),
     }
-}
-
-/// Socket path for a run directory.
-pub fn socket_path(run_dir: &Path) -> PathBuf {
-    run_dir.join(SOCKET_NAME)
 }
 
 /// A scene's name as the sim reports it: the file stem of a path, else the name itself.

@@ -3,10 +3,11 @@
 #![deny(missing_docs)]
 
 pub mod bus;
-pub mod client;
 pub mod daemon;
 pub mod link;
 pub mod policy;
 pub mod profile;
-pub mod protocol;
-pub mod setpoint;
+
+// The control-socket protocol, its client and the operator set-point live in a shared crate
+// (the teleop process is a client too); re-exported under their old paths.
+pub use artemis_operator::{client, protocol, setpoint};

@@ -1,5 +1,6 @@
 //! `artemis`: start, watch, kill, restart and stop the ARTEMIS process set.
 
+use artemis_operator::default_run_dir;
 use artemis_supervisor::client::{format_command_report, format_status, request};
 use artemis_supervisor::daemon::{Daemon, DaemonOptions};
 use artemis_supervisor::link::{Link, NoLink};
@@ -34,17 +35,6 @@ environment: ARTEMIS_RUN_DIR (default $XDG_RUNTIME_DIR/artemis or /tmp/artemis-$
 fn usage_error(msg: &str) -> ExitCode {
     eprintln!("artemis: {msg}\n{USAGE}");
     ExitCode::from(2)
-}
-
-fn default_run_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("ARTEMIS_RUN_DIR") {
-        return PathBuf::from(d);
-    }
-    if let Some(d) = std::env::var_os("XDG_RUNTIME_DIR") {
-        return PathBuf::from(d).join("artemis");
-    }
-    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
-    PathBuf::from(format!("/tmp/artemis-{user}"))
 }
 
 fn main() -> ExitCode {

@@ -1,9 +1,9 @@
 //! `artemis status|kill|restart|rearm|command|down`: one request to the daemon, printed for humans
 //! or as JSON.
 
-use crate::daemon::socket_path;
 use crate::protocol::{CommandReport, Request, Response, Setpoint, SetpointInForce, Status};
 use crate::setpoint::get;
+use crate::socket_path;
 use artemis_msgs::SetpointField;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
