@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Everything a fresh Debian machine with the Rust toolchain and Python 3 + pip needs, beyond
-# what cargo fetches: Debian packages (urdfdom's check_urdf, used by the model tests) and the
+# what cargo fetches: Debian packages (urdfdom's check_urdf, used by the model tests; libudev's
+# headers and pkg-config, which gilrs needs to build the teleop's gamepad support) and the
 # pinned MuJoCo shared library in .deps/ (tools/setup-deps.sh). Idempotent.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-apt_packages=(liburdfdom-tools)
+apt_packages=(liburdfdom-tools libudev-dev pkg-config)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

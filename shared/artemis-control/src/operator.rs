@@ -82,7 +82,8 @@ impl SetpointLimits {
         Ok(())
     }
 
-    fn range(&self, f: SetpointField) -> (f64, f64) {
+    /// The allowed `(min, max)` of field `f` (the teleop clamps to the same limits).
+    pub fn range(&self, f: SetpointField) -> (f64, f64) {
         let s = |x: f64| (-x, x);
         match f {
             SetpointField::Vx => s(self.vx),
