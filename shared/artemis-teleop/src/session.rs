@@ -218,7 +218,10 @@ mod tests {
             let refused = (u.mode.as_deref() == Some("walk")).then(|| "Walk".to_string());
             Ok(Response {
                 ok: refused.is_none(),
-                message: "ok".into(),
+                message: match &refused {
+                    Some(m) => format!("controller refused mode {m} (state Balance)"),
+                    None => "controller took the command up (state Balance)".into(),
+                },
                 status: None,
                 command: Some(CommandReport {
                     outcome: if refused.is_some() {

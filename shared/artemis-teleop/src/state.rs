@@ -54,8 +54,8 @@ impl Teleop {
 
     /// The starting values from what a running supervisor reports: the operator set-point
     /// where a field has been set, else the controller's value in force; the CoM height from
-    /// the estimated CoM when nobody has set one (the controller then holds the height it
-    /// found), else the middle of its range.
+    /// the estimated CoM, to the centimetre, when nobody has set one (the controller then holds
+    /// the height it found), else the middle of its range.
     pub fn start_values(status: Option<&Status>, limits: &SetpointLimits) -> [f64; 8] {
         let (lo, hi) = limits.range(SetpointField::ComHeight);
         let mut v = [0.0; 8];
@@ -83,7 +83,7 @@ impl Teleop {
             if !(sp.com_height.is_finite() && sp.com_height > 0.0) {
                 let z = sp.com_position[2];
                 v[h] = if z.is_finite() && z > 0.0 {
-                    z
+                    (z * 100.0).round() / 100.0
                 } else {
                     0.5 * (lo + hi)
                 };
@@ -191,7 +191,8 @@ impl Teleop {
     }
 
     /// Takes up the controller's answer: a field it clamped (its limits are stricter than the
-    /// file the teleop read) continues from the value it applies. Returns what to report.
+    /// file the teleop read) continues from the value it applies. Returns what to report (a
+    /// refused mode is in the supervisor's message already).
     pub fn adopt(&mut self, report: &CommandReport) -> Vec<String> {
         let mut notes = Vec::new();
         for c in &report.clamped {
@@ -204,9 +205,6 @@ impl Teleop {
             {
                 self.value[idx(f)] = tidy(c.applied);
             }
-        }
-        if let Some(m) = &report.refused_mode {
-            notes.push(format!("controller refused mode {m}"));
         }
         notes
     }
@@ -353,13 +351,13 @@ mod tests {
         assert_eq!(v[idx(SetpointField::Yaw)], 0.05, "operator's");
         assert_eq!(
             v[idx(SetpointField::ComHeight)],
-            0.812,
+            0.81,
             "the CoM the controller holds"
         );
     }
 
     #[test]
-    fn the_controllers_clamp_is_adopted_and_its_refusal_reported() {
+    fn the_controllers_clamp_is_adopted_and_reported() {
         let mut t = start();
         keys(&mut t, "wwwww");
         let sp = t.take_update().unwrap();
@@ -377,13 +375,7 @@ mod tests {
             pending: vec![],
         };
         let notes = t.adopt(&report);
-        assert_eq!(
-            notes,
-            [
-                "controller clamped vx: requested 0.5, applied 0.4",
-                "controller refused mode Walk"
-            ]
-        );
+        assert_eq!(notes, ["controller clamped vx: requested 0.5, applied 0.4"]);
         keys(&mut t, "s");
         assert!((t.value(SetpointField::Vx) - 0.3).abs() < 1e-12);
     }
