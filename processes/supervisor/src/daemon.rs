@@ -27,8 +27,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// File name of the control socket inside the run directory.
-pub const SOCKET_NAME: &str = "supervisor.sock";
+pub use artemis_operator::{SOCKET_NAME, socket_path};
 
 static TERMINATE: AtomicBool = AtomicBool::new(false);
 
@@ -54,6 +53,8 @@ pub struct DaemonOptions {
     pub profile: Profile,
     /// Use each process's `lockstep_command`.
     pub lockstep: bool,
+    /// Terrain scene handed to the processes with a `scene_option` (`up --scene`).
+    pub scene: Option<String>,
     /// Directory for the socket and the logs.
     pub run_dir: PathBuf,
     /// Print live status lines to stdout.
@@ -181,9 +182,12 @@ fn parse_signal(name: &str) -> Result<Signal, String> {
     }
 }
 
-/// Socket path for a run directory.
-pub fn socket_path(run_dir: &Path) -> PathBuf {
-    run_dir.join(SOCKET_NAME)
+/// A scene's name as the sim reports it: the file stem of a path, else the name itself.
+pub fn scene_name(scene: &str) -> String {
+    Path::new(scene)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| scene.to_owned())
 }
 
 impl Daemon {
@@ -276,13 +280,18 @@ impl Daemon {
     pub fn run(mut self) -> Result<(), DaemonError> {
         install_signal_handlers();
         self.say(&format!(
-            "profile {:?}{}: {} processes; control socket {}",
+            "profile {:?}{}{}: {} processes; control socket {}",
             self.opts.profile.name,
             if self.opts.lockstep {
                 " (lockstep)"
             } else {
                 ""
             },
+            self.opts
+                .scene
+                .as_deref()
+                .map(|s| format!(", scene {}", scene_name(s)))
+                .unwrap_or_default(),
             self.procs.len(),
             self.socket_path.display()
         ));
@@ -362,7 +371,7 @@ impl Daemon {
         let profile_env = self.opts.profile.env.clone();
         let workdir = self.opts.profile.workdir.clone();
         let p = &mut self.procs[i];
-        let argv = p.spec.command_for(lockstep).to_vec();
+        let argv = p.spec.argv(lockstep, self.opts.scene.as_deref());
         let mut log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -646,6 +655,7 @@ impl Daemon {
         Status {
             profile: self.opts.profile.name.clone(),
             lockstep: self.opts.lockstep,
+            scene: self.opts.scene.as_deref().map(scene_name),
             supervisor_pid: std::process::id(),
             uptime_s: now_s(self.started),
             processes: self

@@ -1,9 +1,9 @@
 //! `artemis status|kill|restart|rearm|command|down`: one request to the daemon, printed for humans
 //! or as JSON.
 
-use crate::daemon::socket_path;
 use crate::protocol::{CommandReport, Request, Response, Setpoint, SetpointInForce, Status};
 use crate::setpoint::get;
+use crate::socket_path;
 use artemis_msgs::SetpointField;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::UnixStream;
@@ -37,9 +37,13 @@ pub fn request(run_dir: &Path, req: &Request, timeout: Duration) -> Result<Respo
 /// Human-readable status table.
 pub fn format_status(s: &Status) -> String {
     let mut out = format!(
-        "profile {}{}  supervisor pid {}  up {:.1} s\n",
+        "profile {}{}{}  supervisor pid {}  up {:.1} s\n",
         s.profile,
         if s.lockstep { " (lockstep)" } else { "" },
+        s.scene
+            .as_deref()
+            .map(|n| format!("  scene {n}"))
+            .unwrap_or_default(),
         s.supervisor_pid,
         s.uptime_s
     );
