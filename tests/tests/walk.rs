@@ -28,7 +28,10 @@ struct Run {
 
 impl Run {
     fn start(tag: &str, ticks: u64) -> Run {
-        let s = Stack::start_lockstep(tag, ticks, &[]);
+        Run::from_stack(Stack::start_lockstep(tag, ticks, &[]))
+    }
+
+    fn from_stack(s: Stack) -> Run {
         let op = s
             .bus
             .publisher::<OperatorCommand>()
