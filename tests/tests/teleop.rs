@@ -162,10 +162,10 @@ fn scripted_keys_drive_the_set_point_through_the_supervisor_on_the_boxes_scene()
         "{}",
         out()
     );
-    // WALK does not exist yet: the controller refuses it and the teleop shows that.
-    keys.write_all(b"3").unwrap();
+    // RUN does not exist yet: the controller refuses it and the teleop shows that.
+    keys.write_all(b"4").unwrap();
     let t0 = Instant::now();
-    while !out().contains("controller refused mode Walk") {
+    while !out().contains("controller refused mode Run") {
         assert!(t0.elapsed() < Duration::from_secs(30), "{}", out());
         std::thread::sleep(Duration::from_millis(50));
     }
