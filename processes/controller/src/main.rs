@@ -12,8 +12,18 @@
 //! its own tick, so a lockstep run is deterministic and `artemis-replay` reproduces it.
 //!
 //! Usage: `artemis-controller [--config config/controller.toml] [--lockstep] [--no-auto-stand]
+//! [--export-qp FILE [--export-qp-every K] [--export-qp-max N]]
 //! [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD]
 //! [--fault-oscillation JOINT:TICK:AMP:HZ]`
+//!
+//! `--export-qp FILE` writes every whole-body QP the planner solves (every K-th with
+//! `--export-qp-every`, at most N with `--export-qp-max`) to FILE as JSON Lines
+//! (`docs/QP-EXPORT.md`). The 500 Hz step only copies the problem's values into a
+//! preallocated ring; a writer thread serialises and writes them (`artemis_wbc::export`). In
+//! real time a record is dropped (and counted) when the ring is full; with `--lockstep` the
+//! planner waits for a slot instead, so the export is complete. The count is printed at exit.
+//! A command-line flag and not a config key: it is a per-run diagnostic whose files are large
+//! (about 28 kB per QP, 0.5 GB for a 40 s run).
 //!
 //! `--fault-nan-after-tick N` is fault injection for tests: from joint-state tick N on, every
 //! command carries a NaN feed-forward torque, as a broken controller would. The other
@@ -44,7 +54,12 @@ struct Args {
     auto_stand: Option<bool>,
     fault_nan_after_tick: Option<u64>,
     fault: Option<CommandFault>,
+    export_qp: Option<String>,
+    export_qp_every: u64,
+    export_qp_max: u64,
 }
+
+const USAGE: &str = "usage: artemis-controller [--config PATH] [--lockstep] [--no-auto-stand] [--export-qp FILE [--export-qp-every K] [--export-qp-max N]] [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD] [--fault-oscillation JOINT:TICK:AMP:HZ]";
 
 /// Test-only command faults for the safety checks of issue 4 (`--fault-posture`,
 /// `--fault-velocity-step`, `--fault-oscillation`).
@@ -131,6 +146,16 @@ fn parse_args() -> Result<Args, String> {
         auto_stand: None,
         fault_nan_after_tick: None,
         fault: None,
+        export_qp: None,
+        export_qp_every: 1,
+        export_qp_max: u64::MAX,
+    };
+    let count = |flag: &str, v: Option<String>| -> Result<u64, String> {
+        let v = v.ok_or_else(|| format!("{flag} needs a number"))?;
+        v.parse::<u64>()
+            .ok()
+            .filter(|n| *n > 0)
+            .ok_or_else(|| format!("{flag} {v:?}: expected a positive whole number"))
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -139,6 +164,9 @@ fn parse_args() -> Result<Args, String> {
             "--lockstep" => a.lockstep = true,
             "--no-auto-stand" => a.auto_stand = Some(false),
             "--auto-stand" => a.auto_stand = Some(true),
+            "--export-qp" => a.export_qp = Some(it.next().ok_or("--export-qp needs a file")?),
+            "--export-qp-every" => a.export_qp_every = count("--export-qp-every", it.next())?,
+            "--export-qp-max" => a.export_qp_max = count("--export-qp-max", it.next())?,
             "--fault-nan-after-tick" => {
                 let v = it
                     .next()
@@ -153,10 +181,13 @@ fn parse_args() -> Result<Args, String> {
                 a.fault = Some(parse_fault(flag, &v)?);
             }
             "-h" | "--help" => {
-                return Err("usage: artemis-controller [--config PATH] [--lockstep] [--no-auto-stand] [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD] [--fault-oscillation JOINT:TICK:AMP:HZ]".into());
+                return Err(USAGE.into());
             }
             other => return Err(format!("unknown argument {other:?} (try --help)")),
         }
+    }
+    if a.export_qp.is_none() && (a.export_qp_every != 1 || a.export_qp_max != u64::MAX) {
+        return Err("--export-qp-every and --export-qp-max need --export-qp FILE".into());
     }
     Ok(a)
 }
@@ -179,10 +210,30 @@ fn run() -> Result<(), String> {
     }
     let model = Model::load(&config.urdf, &config.actuators).map_err(|e| e.to_string())?;
     let mut controller = Controller::new(model, config).map_err(|e| e.to_string())?;
-    let planner = controller
+    let mut planner = controller
         .take_planner()
         .ok_or("controller has no planner")?;
-    let (plan_tx, plan_rx) = spawn_planner(planner)?;
+    let export = match &args.export_qp {
+        Some(path) => {
+            let options = artemis_wbc::export::ExportOptions {
+                every: args.export_qp_every,
+                max_records: args.export_qp_max,
+                capacity: 256,
+                blocking: args.lockstep,
+            };
+            let (e, writer) = artemis_wbc::export::QpExport::start(
+                path.as_ref(),
+                planner.qp(),
+                &artemis_wbc::BLOCKS,
+                options,
+            )
+            .map_err(|e| format!("--export-qp {path}: {e}"))?;
+            planner.set_qp_export(e);
+            Some((path.clone(), writer))
+        }
+        None => None,
+    };
+    let (plan_tx, plan_rx, planner_thread) = spawn_planner(planner)?;
 
     let bus = Bus::open("artemis-controller", &BusConfig::from_env()).map_err(|e| e.to_string())?;
     let err = |e: &dyn std::fmt::Display| e.to_string();
@@ -352,14 +403,34 @@ fn run() -> Result<(), String> {
         }
     }
     eprintln!("artemis-controller: stopping");
+    // Closing the planner's input ends its thread, which drops the export's planner half; the
+    // writer then drains the ring and closes the file.
+    drop(plan_tx);
+    drop(plan_rx);
+    let _ = planner_thread.join();
+    if let Some((path, writer)) = export {
+        match writer.finish() {
+            Ok(s) => eprintln!(
+                "artemis-controller: exported {} QPs to {path} ({} dropped: the writer fell behind)",
+                s.written, s.dropped
+            ),
+            Err(e) => return Err(format!("--export-qp {path}: {e}")),
+        }
+    }
     Ok(())
 }
 
+type PlannerThread = (
+    SyncSender<PlanInput>,
+    Receiver<Plan>,
+    std::thread::JoinHandle<()>,
+);
+
 /// Starts the 500 Hz planner thread: one-slot channels each way.
-fn spawn_planner(mut planner: Planner) -> Result<(SyncSender<PlanInput>, Receiver<Plan>), String> {
+fn spawn_planner(mut planner: Planner) -> Result<PlannerThread, String> {
     let (in_tx, in_rx) = sync_channel::<PlanInput>(1);
     let (out_tx, out_rx) = sync_channel::<Plan>(1);
-    std::thread::Builder::new()
+    let handle = std::thread::Builder::new()
         .name("planner".into())
         .spawn(move || {
             while let Ok(pi) = in_rx.recv() {
@@ -371,7 +442,7 @@ fn spawn_planner(mut planner: Planner) -> Result<(SyncSender<PlanInput>, Receive
             }
         })
         .map_err(|e| format!("cannot start the planner thread: {e}"))?;
-    Ok((in_tx, out_rx))
+    Ok((in_tx, out_rx, handle))
 }
 
 /// The WBC, set-point and plan fields of the status.

@@ -95,6 +95,16 @@ impl Balance {
         self.last = None;
     }
 
+    /// The whole-body controller.
+    pub fn wbc(&self) -> &Wbc {
+        &self.wbc
+    }
+
+    /// The whole-body controller, mutably (to take its last solve's outcome).
+    pub fn wbc_mut(&mut self) -> &mut Wbc {
+        &mut self.wbc
+    }
+
     /// Whether BALANCE has been entered since the last reset.
     pub fn active(&self) -> bool {
         self.active

@@ -181,6 +181,7 @@ pub struct Planner {
     estimator: Option<artemis_estimation::StateEstimator>,
     balance: balance::Balance,
     walk: walk::Walk,
+    export: Option<artemis_wbc::export::QpExport>,
 }
 
 impl Planner {
@@ -209,7 +210,24 @@ impl Planner {
             estimator,
             balance,
             walk,
+            export: None,
         })
+    }
+
+    /// The whole-body QP (its pattern is what an export needs up front).
+    pub fn qp(&self) -> &artemis_wbc::FixedQp {
+        self.balance.wbc().qp()
+    }
+
+    /// Exports every QP the WBC solves from now on (see [`artemis_wbc::export`]: the step
+    /// only copies values into a preallocated ring; a writer thread does the I/O).
+    pub fn set_qp_export(&mut self, export: artemis_wbc::export::QpExport) {
+        self.export = Some(export);
+    }
+
+    /// Takes the export out again; dropping it lets the writer thread finish the file.
+    pub fn take_qp_export(&mut self) -> Option<artemis_wbc::export::QpExport> {
+        self.export.take()
     }
 
     /// One 500 Hz step (Pseudocode 4, steps 1 and 7 for BALANCE).
@@ -285,6 +303,17 @@ impl Planner {
             };
             (rep.info, rep.com_target, rep.com, ok)
         };
+        // Export the QP the behaviour just solved (BALANCE and WALK share the pattern).
+        let wbc = if p.state == FsmState::Walk {
+            self.walk.wbc_mut()
+        } else {
+            self.balance.wbc_mut()
+        };
+        if let Some((info, ok)) = wbc.take_last_solve()
+            && let Some(export) = self.export.as_mut()
+        {
+            export.record(wbc.qp(), inp.time, &info, ok);
+        }
         plan.wbc = Some(WbcReport {
             solve_time: info.map_or(0.0, |i| i.solve_time),
             iterations: info.map_or(0, |i| i.iterations),

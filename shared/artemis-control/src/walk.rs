@@ -205,6 +205,11 @@ impl Walk {
         }
     }
 
+    /// The whole-body controller, mutably (to take its last solve's outcome for the export).
+    pub fn wbc_mut(&mut self) -> &mut Wbc {
+        &mut self.wbc
+    }
+
     /// Leaves WALK.
     pub fn reset(&mut self) {
         self.phase = WalkPhase::Idle;

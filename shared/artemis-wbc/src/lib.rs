@@ -22,6 +22,7 @@
 //! controller passes the state estimate, never simulator ground truth.
 #![deny(missing_docs)]
 
+pub mod condensed;
 pub mod export;
 pub mod params;
 pub mod qp;
@@ -65,7 +66,11 @@ const R_TMAX: usize = R_FMAX + N_POINTS;
 const R_TMIN: usize = R_TMAX + N_JOINTS;
 const M_ALL: usize = R_TMIN + N_JOINTS;
 
-/// Solver settings of the WBC (Section 4.4 for OSQP; these are clarabel's).
+/// The variable blocks of the QP, `(name, start, end)`: `q̈`, contact forces, joint torques.
+pub const BLOCKS: [(&str, usize, usize); 3] = [("qdd", 0, NV), ("f", F0, T0), ("tau", T0, N)];
+
+/// Solver settings of the WBC (Section 4.4 for OSQP; these are clarabel's). The fields after
+/// `equilibrate` are optional in `config/wbc.toml` and default to clarabel's own defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSettings {
@@ -77,6 +82,27 @@ pub struct SolverSettings {
     pub tolerance: f64,
     /// Ruiz equilibration (computed once, at the first solve).
     pub equilibrate: bool,
+    /// Iterative refinement of every KKT solve (clarabel default: on).
+    #[serde(default = "yes")]
+    pub iterative_refinement: bool,
+    /// Static regularisation constant of the KKT matrix; 0 turns static regularisation off
+    /// (clarabel default: 1e-8).
+    #[serde(default = "static_regularization_default")]
+    pub static_regularization: f64,
+    /// Solve the condensed QP ([`condensed`]: `q̈` eliminated through the dynamics, 32
+    /// variables, no equality rows) instead of the full one. The solution, the export and the
+    /// reported solve time (which then includes the condensation) are those of the full
+    /// problem either way.
+    #[serde(default)]
+    pub condensed: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn static_regularization_default() -> f64 {
+    1e-8
 }
 
 impl Default for SolverSettings {
@@ -86,12 +112,22 @@ impl Default for SolverSettings {
             time_limit: 0.0,
             tolerance: 1e-7,
             equilibrate: true,
+            iterative_refinement: true,
+            static_regularization: static_regularization_default(),
+            condensed: false,
         }
     }
 }
 
 impl SolverSettings {
-    fn clarabel(&self) -> DefaultSettings<f64> {
+    /// clarabel's settings: these fields, one thread, presolve off and zeros kept (so the
+    /// pattern is fixed and values can be updated in place), no printing.
+    pub fn clarabel(&self) -> DefaultSettings<f64> {
+        self.clarabel_builder().build().unwrap_or_default()
+    }
+
+    /// The builder behind [`SolverSettings::clarabel`], for benchmarks that change more.
+    pub fn clarabel_builder(&self) -> DefaultSettingsBuilder<f64> {
         let mut b = DefaultSettingsBuilder::default();
         b.verbose(false)
             .presolve_enable(false)
@@ -101,11 +137,16 @@ impl SolverSettings {
             .tol_gap_rel(self.tolerance)
             .tol_feas(self.tolerance)
             .equilibrate_enable(self.equilibrate)
+            .iterative_refinement_enable(self.iterative_refinement)
+            .static_regularization_enable(self.static_regularization > 0.0)
             .max_threads(1);
+        if self.static_regularization > 0.0 {
+            b.static_regularization_constant(self.static_regularization);
+        }
         if self.time_limit > 0.0 {
             b.time_limit(self.time_limit);
         }
-        b.build().unwrap_or_default()
+        b
     }
 }
 
@@ -217,6 +258,9 @@ pub struct Wbc {
     all: [usize; NV],
     tau_max: [f64; N_JOINTS],
     state: WbcState,
+    last_solve: Option<(SolveInfo, bool)>,
+    /// The condensed form (`SolverSettings::condensed`): workspace and its QP.
+    condensed: Option<(condensed::Condensed, FixedQp)>,
 }
 
 impl std::fmt::Debug for Wbc {
@@ -298,9 +342,24 @@ impl Wbc {
             M_EQ,
             M_ALL - M_EQ,
             |r, c| r < NV && c < NV,
-            a_mask,
+            &a_mask,
             settings.clarabel(),
         );
+        // Condensed: the 32 force and torque variables, the 64 inequality rows (which never
+        // involve q̈), a dense P.
+        let condensed = settings.condensed.then(|| {
+            (
+                condensed::Condensed::new(NV, N - NV, M_ALL - M_EQ),
+                FixedQp::new(
+                    N - NV,
+                    0,
+                    M_ALL - M_EQ,
+                    |_, _| true,
+                    |r, c| a_mask(M_EQ + r, NV + c),
+                    settings.clarabel(),
+                ),
+            )
+        });
         let mut tau_max = [0.0; N_JOINTS];
         tau_max.copy_from_slice(&model.effort_limits[..N_JOINTS]);
         let mut all = [0; NV];
@@ -325,6 +384,8 @@ impl Wbc {
             all,
             tau_max,
             state: WbcState::default(),
+            last_solve: None,
+            condensed,
         })
     }
 
@@ -348,6 +409,12 @@ impl Wbc {
     /// The QP of the last solve (for export and tests).
     pub fn qp(&self) -> &FixedQp {
         &self.qp
+    }
+
+    /// The outcome of the last solve that reached clarabel, `(info, usable)`, and clears it:
+    /// `None` if no solve ran since the last call (or the data never reached the solver).
+    pub fn take_last_solve(&mut self) -> Option<(SolveInfo, bool)> {
+        self.last_solve.take()
     }
 
     /// Computes the model quantities at (`q`, `v`): `M`, `h`, `A_G` and its bias `Ȧ_G v`, the
@@ -435,6 +502,7 @@ impl Wbc {
 
     /// One solve of Eq. 3.45. On error the caller uses its fallback.
     pub fn solve(&mut self, model: &Model, inp: &WbcInput) -> Result<WbcSolution, QpError> {
+        self.last_solve = None;
         let nonfinite = |s: &[f64]| !s.iter().all(|x| x.is_finite());
         if inp.q.len() != model.nq || inp.v.len() != NV || nonfinite(inp.q) || nonfinite(inp.v) {
             return Err(QpError::NonFinite);
@@ -455,7 +523,16 @@ impl Wbc {
             return Err(QpError::NonFinite);
         }
         self.assemble(model, inp);
-        let info = self.qp.solve()?;
+        let r = match self.condensed.as_mut() {
+            None => self.qp.solve(),
+            Some((cond, cqp)) => Self::solve_condensed(&mut self.qp, cond, cqp),
+        };
+        self.last_solve = match &r {
+            Ok(info) => Some((*info, true)),
+            Err(QpError::Failed(info)) => Some((*info, false)),
+            Err(_) => None,
+        };
+        let info = r?;
         let x = &self.qp.x;
         let mut sol = WbcSolution {
             qdd: [0.0; NV],
@@ -474,6 +551,37 @@ impl Wbc {
             sol.tau[k] = x[T0 + k].clamp(-self.tau_max[k], self.tau_max[k]);
         }
         Ok(sol)
+    }
+
+    /// Condenses the assembled problem, solves it and expands the solution into `qp.x`. The
+    /// time reported covers the condensation and the solve.
+    fn solve_condensed(
+        qp: &mut FixedQp,
+        cond: &mut condensed::Condensed,
+        cqp: &mut FixedQp,
+    ) -> Result<SolveInfo, QpError> {
+        let t0 = std::time::Instant::now();
+        // The full problem's CSC values too: they are what an export records.
+        qp.gather()?;
+        cond.condense(&qp.p_dense, &qp.c, &qp.a_dense, &qp.b)?;
+        cqp.p_dense.copy_from_slice(&cond.p);
+        cqp.c.copy_from_slice(&cond.q);
+        cqp.a_dense.copy_from_slice(&cond.a);
+        cqp.b.copy_from_slice(&cond.b);
+        let r = cqp.solve();
+        let elapsed = t0.elapsed().as_secs_f64();
+        match r {
+            Ok(mut info) => {
+                cond.expand(&cqp.x, &mut qp.x);
+                info.solve_time = elapsed;
+                Ok(info)
+            }
+            Err(QpError::Failed(mut info)) => {
+                info.solve_time = elapsed;
+                Err(QpError::Failed(info))
+            }
+            Err(e) => Err(e),
+        }
     }
 
     fn assemble(&mut self, model: &Model, inp: &WbcInput) {

@@ -184,7 +184,9 @@ impl FixedQp {
         self.a_dense[r * self.n + c] = v;
     }
 
-    fn gather(&mut self) -> Result<(), QpError> {
+    /// Copies the dense buffers into the CSC values (checking the pattern in debug builds and
+    /// that everything is finite). [`FixedQp::solve`] does this first.
+    pub fn gather(&mut self) -> Result<(), QpError> {
         for (k, &d) in self.p_map.iter().enumerate() {
             self.p.nzval[k] = self.p_dense[d];
         }
@@ -277,6 +279,9 @@ pub enum QpError {
     /// clarabel refused the problem or an update.
     #[error("solver setup: {0}")]
     Setup(String),
+    /// The dynamics could not be condensed (`M` not positive definite).
+    #[error(transparent)]
+    Condense(#[from] crate::condensed::CondenseError),
     /// clarabel ran but returned no usable solution.
     #[error("solver returned {:?} after {} iterations", .0.status, .0.iterations)]
     Failed(SolveInfo),

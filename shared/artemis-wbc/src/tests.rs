@@ -342,3 +342,198 @@ fn com_task_accelerates_the_com_toward_its_target() {
     let fz: f64 = sol.forces.iter().map(|f| f.z).sum();
     assert!(fz < model.total_mass * 9.81 * 0.9);
 }
+
+/// `½xᵀPx + cᵀx` of the last assembled problem (P's upper triangle, as the solver reads it).
+fn cost(qp: &FixedQp, x: &[f64]) -> f64 {
+    let n = qp.n();
+    let mut j: f64 = qp.c.iter().zip(x).map(|(a, b)| a * b).sum();
+    for r in 0..n {
+        j += 0.5 * qp.p_dense[r * n + r] * x[r] * x[r];
+        for c in r + 1..n {
+            j += qp.p_dense[r * n + c] * x[r] * x[c];
+        }
+    }
+    j
+}
+
+#[test]
+fn exported_problem_reads_back_rebuilds_and_solves_to_the_same_solution() {
+    use crate::export::{QpRecord, write_record};
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let mut v = vec![0.0; NV];
+    let mut w = wbc(&model);
+    let settings = SolverSettings::default();
+    for step in 0..3 {
+        v[6 + step] = 0.2 * step as f64;
+        w.update_model(&model, &q, &v);
+        let mut inp = input(&w, &q, &v, [true, true, step != 1, true]);
+        inp.com.pos.x += 0.01 * step as f64;
+        let sol = w.solve(&model, &inp).unwrap();
+        let (info, ok) = w.take_last_solve().unwrap();
+        assert!(ok);
+        assert_eq!(info, sol.info);
+        let mut buf = Vec::new();
+        write_record(
+            &mut buf,
+            w.qp(),
+            &BLOCKS,
+            step as u64,
+            0.5,
+            &info,
+            Some(&w.qp().x[..]),
+        )
+        .unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        assert_eq!(text.lines().count(), 1);
+        let rec = QpRecord::parse(text.trim_end()).unwrap();
+        // Every f64 survives the JSON round trip exactly.
+        let (p, c, a, b) = w.qp().csc();
+        assert_eq!(rec.p.nzval, p.nzval);
+        assert_eq!(rec.p.rowval, p.rowval);
+        assert_eq!(rec.a.nzval, a.nzval);
+        assert_eq!(rec.a.colptr, a.colptr);
+        assert_eq!(rec.q, c);
+        assert_eq!(rec.b, b);
+        assert_eq!((rec.n, rec.m, rec.zero, rec.nonneg), (58, 90, 26, 64));
+        assert_eq!(rec.blocks["tau"], [38, 58]);
+        assert_eq!(rec.x.as_deref(), Some(&w.qp().x[..]));
+        assert_eq!(rec.status, "Solved");
+        let (status, x) = rec.solve(settings.clarabel()).unwrap();
+        assert!(usable(status));
+        if step == 0 {
+            // The controller's first solve builds its solver from exactly this data: the
+            // rebuilt problem gives the same solution bit for bit.
+            assert_eq!(x, w.qp().x);
+        } else {
+            // Later solves update values in a solver equilibrated on the first problem; a
+            // fresh solver scales differently, so the two agree to the solver tolerance: the
+            // same cost, while x itself can differ along the flat directions of the cost
+            // (those held only by the 1e-4 and 1e-3 regularisations).
+            let (j, j_ref) = (cost(w.qp(), &x), cost(w.qp(), &w.qp().x));
+            assert!(
+                (j - j_ref).abs() < 1e-6 * j_ref.abs().max(1.0),
+                "cost {j} vs {j_ref}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_export_ring_writes_every_kth_qp_in_order_up_to_its_limit() {
+    use crate::export::{ExportOptions, QpExport, QpRecord};
+    use std::sync::{Arc, Mutex};
+    #[derive(Clone)]
+    struct Shared(Arc<Mutex<Vec<u8>>>);
+    impl std::io::Write for Shared {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let v = vec![0.0; NV];
+    let mut w = wbc(&model);
+    let out = Shared(Arc::new(Mutex::new(Vec::new())));
+    let options = ExportOptions {
+        every: 2,
+        max_records: 3,
+        capacity: 2,
+        blocking: true,
+    };
+    let (mut export, writer) =
+        QpExport::start_with(Box::new(out.clone()), w.qp(), &BLOCKS, options).unwrap();
+    let mut cs = vec![];
+    for k in 0..9 {
+        w.update_model(&model, &q, &v);
+        let mut inp = input(&w, &q, &v, [true; 4]);
+        inp.com.pos.z -= 0.002 * k as f64;
+        w.solve(&model, &inp).unwrap();
+        let (info, ok) = w.take_last_solve().unwrap();
+        let queued = export.record(w.qp(), 0.002 * k as f64, &info, ok);
+        assert_eq!(queued, k % 2 == 0 && k <= 4, "QP {k}");
+        cs.push(w.qp().csc().1.to_vec());
+    }
+    assert_eq!(export.solves(), 9);
+    drop(export);
+    let summary = writer.finish().unwrap();
+    assert_eq!((summary.written, summary.dropped), (3, 0));
+    let text = String::from_utf8(out.0.lock().unwrap().clone()).unwrap();
+    let recs: Vec<QpRecord> = text.lines().map(|l| QpRecord::parse(l).unwrap()).collect();
+    assert_eq!(recs.iter().map(|r| r.seq).collect::<Vec<_>>(), [0, 2, 4]);
+    for r in &recs {
+        assert_eq!(r.q, cs[r.seq as usize]);
+        assert_eq!(r.t, 0.002 * r.seq as f64);
+    }
+}
+
+#[test]
+fn the_condensed_qp_gives_the_full_qps_optimum_and_holds_the_dynamics() {
+    let model = load_default().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    let q0 = stand_q(&model);
+    let mut full = wbc(&model);
+    let settings = SolverSettings {
+        condensed: true,
+        ..SolverSettings::default()
+    };
+    let mut cond = Wbc::new(&model, WbcParams::balancing(), settings).unwrap();
+    let (mut worst_full, mut worst_cond) = (0.0f64, 0.0f64);
+    for trial in 0..15 {
+        let mut q = q0.clone();
+        for k in 0..N_JOINTS {
+            q[7 + k] += rng.random_range(-0.1..0.1);
+        }
+        let v: Vec<f64> = (0..NV).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let contact = if trial % 3 == 2 {
+            [true, false, true, true]
+        } else {
+            [true; 4]
+        };
+        full.update_model(&model, &q, &v);
+        let mut inp = input(&full, &q, &v, contact);
+        inp.com.pos += Vec3::new(rng.random_range(-0.05..0.05), 0.0, -0.02);
+        let a = full.solve(&model, &inp).unwrap();
+        let b = cond.solve(&model, &inp).unwrap();
+        // The same optimum: equal cost on the full problem (x itself is loose along the
+        // directions only the small regularisations hold).
+        let (ja, jb) = (cost(full.qp(), &full.qp().x), cost(full.qp(), &cond.qp().x));
+        assert!(
+            (ja - jb).abs() < 1e-6 * ja.abs().max(1.0),
+            "trial {trial}: cost full {ja}, condensed {jb}"
+        );
+        let fz = |s: &WbcSolution| s.forces.iter().map(|f| f.z).sum::<f64>();
+        // The total normal force (m(g + c̈_z)) to within the tolerance's looseness.
+        assert!(
+            (fz(&a) - fz(&b)).abs() < 1.0 + 5e-3 * fz(&a).abs(),
+            "trial {trial}: Σf_z {} vs {}",
+            fz(&a),
+            fz(&b)
+        );
+        worst_full = worst_full.max(dynamics_residual(&model, &q, &v, &a));
+        worst_cond = worst_cond.max(dynamics_residual(&model, &q, &v, &b));
+        for (p, f) in b.forces.iter().enumerate() {
+            if contact[p] {
+                let tol = 1e-5 * (1.0 + f.z.abs());
+                assert!(
+                    f.z >= -tol && f.x.abs() <= 0.7 * f.z + tol,
+                    "trial {trial}: {f:?}"
+                );
+            }
+        }
+        // The export sees the full problem and the expanded solution.
+        assert_eq!((cond.qp().n(), cond.qp().m()), (58, 90));
+        assert_eq!(&cond.qp().x[..NV], &b.qdd[..]);
+    }
+    // Both hold the dynamics to rounding: the interior point method meets linear equalities
+    // exactly once it takes a full step, and the condensed form eliminates them through M.
+    assert!(worst_full < 1e-9, "full dynamics residual {worst_full}");
+    assert!(
+        worst_cond < 1e-9,
+        "condensed dynamics residual {worst_cond}"
+    );
+}

@@ -14,6 +14,14 @@ static GLOBAL: artemis_alloc_count::Counting = artemis_alloc_count::Counting;
 
 #[test]
 fn steady_solves_do_not_allocate() {
+    // The full QP, then the condensed one (q̈ eliminated: a Cholesky of M and products on
+    // preallocated buffers before the solve).
+    for condensed in [false, true] {
+        steady(condensed);
+    }
+}
+
+fn steady(condensed: bool) {
     let model = artemis_model::load_default().unwrap();
     let mut q = model.neutral();
     for (name, x) in [
@@ -27,7 +35,11 @@ fn steady_solves_do_not_allocate() {
     }
     q[2] = 0.88;
     let mut v = vec![0.0; model.nv];
-    let mut wbc = Wbc::new(&model, WbcParams::balancing(), SolverSettings::default()).unwrap();
+    let settings = SolverSettings {
+        condensed,
+        ..SolverSettings::default()
+    };
+    let mut wbc = Wbc::new(&model, WbcParams::balancing(), settings).unwrap();
     wbc.update_model(&model, &q, &v);
     let st = *wbc.state();
     let solve = |wbc: &mut Wbc, q: &[f64], v: &[f64], contact: [bool; 4]| {
@@ -55,7 +67,7 @@ fn steady_solves_do_not_allocate() {
             wbc.update_model(&model, &q, &v);
         }
     });
-    assert_eq!(n, 0, "allocations in update_model");
+    assert_eq!(n, 0, "allocations in update_model (condensed {condensed})");
     let before = artemis_alloc_count::allocations();
     for k in 0..20 {
         v[6 + k % 20] = 0.01 * k as f64;
@@ -66,6 +78,6 @@ fn steady_solves_do_not_allocate() {
     let n = artemis_alloc_count::allocations() - before;
     assert!(
         n <= 20,
-        "{n} allocations in 20 steady solves (clarabel's timers make 20)"
+        "{n} allocations in 20 steady solves (clarabel's timers make 20; condensed {condensed})"
     );
 }
