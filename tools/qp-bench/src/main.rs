@@ -1,0 +1,254 @@
+//! `artemis-qp-bench FILE [--wbc config/wbc.toml] [--set K=V,...] [--sweep] [--repeat R]
+//! [--json OUT]`: solves every QP of an export (`artemis-controller --export-qp`) with clarabel
+//! and reports solve times, iterations, statuses and accuracy (see `artemis_qp_bench`).
+//!
+//! The base settings are the `[solver]` table of `--wbc` (what the controller runs); `--set`
+//! changes clarabel settings on top (`tol=1e-6,equilibrate=false,...`, plus `mode=fresh` for a
+//! new solver per QP and `eliminate_tau=true`). `--sweep` runs a fixed list of variants
+//! (the issue 10 settings study) and prints one markdown table. Accuracy is against the
+//! controller's own solutions stored in the file; with the controller's settings and the
+//! default update mode the bench reproduces them bit for bit. `--repeat R` solves everything R
+//! times and keeps each QP's fastest time (the solutions are the same every time). `--json`
+//! writes the per-QP results of the first variant for `tools/qp-compare/compare.py`.
+
+use std::process::ExitCode;
+
+use artemis_qp_bench::{Solve, Variant, accuracy, run, timing, variant};
+use artemis_wbc::SolverSettings;
+use artemis_wbc::export::read_file;
+
+const USAGE: &str = "usage: artemis-qp-bench FILE [--wbc config/wbc.toml] [--set K=V,...] [--sweep] [--repeat R] [--json OUT]";
+
+/// The settings study: name and `--set` spec on top of the configured settings.
+const SWEEP: &[(&str, &str)] = &[
+    ("configured (wbc.toml)", ""),
+    ("fresh solver per QP", "mode=fresh"),
+    ("tol 1e-6", "tol=1e-6"),
+    ("tol 1e-5", "tol=1e-5"),
+    ("equilibrate off", "equilibrate=false"),
+    ("iterative refinement off", "iterative_refinement=false"),
+    ("static reg 1e-7", "static_reg=1e-7"),
+    ("static reg off", "static_reg=0"),
+    ("presolve on (fresh)", "presolve=true,mode=fresh"),
+    ("max_iter 8", "max_iter=8"),
+    ("tol 1e-6, equilibrate off", "tol=1e-6,equilibrate=false"),
+    (
+        "tol 1e-6, equil. off, IR off",
+        "tol=1e-6,equilibrate=false,iterative_refinement=false",
+    ),
+    (
+        "tol 1e-5, equil. off, IR off",
+        "tol=1e-5,equilibrate=false,iterative_refinement=false",
+    ),
+    ("eliminate τ", "eliminate_tau=true"),
+    (
+        "eliminate τ, tol 1e-6, equil. off, IR off",
+        "eliminate_tau=true,tol=1e-6,equilibrate=false,iterative_refinement=false",
+    ),
+    ("condensed (q̈ eliminated)", "condense=true"),
+    (
+        "condensed, equilibrate off",
+        "condense=true,equilibrate=false",
+    ),
+    (
+        "condensed, tol 1e-6, equil. off, IR off",
+        "condense=true,tol=1e-6,equilibrate=false,iterative_refinement=false",
+    ),
+];
+
+#[derive(serde::Deserialize)]
+struct WbcFile {
+    solver: SolverSettings,
+}
+
+struct Args {
+    file: String,
+    wbc: String,
+    set: String,
+    sweep: bool,
+    repeat: usize,
+    json: Option<String>,
+    extra: Vec<(String, String)>,
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        file: String::new(),
+        wbc: "config/wbc.toml".into(),
+        set: String::new(),
+        sweep: false,
+        repeat: 1,
+        json: None,
+        extra: vec![],
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(x) = it.next() {
+        match x.as_str() {
+            "--wbc" => a.wbc = it.next().ok_or("--wbc needs a file")?,
+            "--set" => a.set = it.next().ok_or("--set needs K=V,...")?,
+            "--variant" => {
+                // --variant NAME=SPEC: an extra row of the sweep.
+                let v = it.next().ok_or("--variant needs NAME:SPEC")?;
+                let (n, s) = v.split_once(':').ok_or("--variant NAME:SPEC")?;
+                a.extra.push((n.to_string(), s.to_string()));
+            }
+            "--sweep" => a.sweep = true,
+            "--repeat" => {
+                a.repeat = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .filter(|r| *r > 0)
+                    .ok_or("--repeat needs a positive number")?
+            }
+            "--json" => a.json = Some(it.next().ok_or("--json needs a file")?),
+            "-h" | "--help" => return Err(USAGE.into()),
+            s if s.starts_with('-') => return Err(format!("unknown option {s:?}\n{USAGE}")),
+            s => a.file = s.to_string(),
+        }
+    }
+    if a.file.is_empty() {
+        return Err(USAGE.into());
+    }
+    Ok(a)
+}
+
+fn bench(
+    records: &[artemis_wbc::export::QpRecord],
+    v: &Variant,
+    repeat: usize,
+) -> Result<Vec<Solve>, String> {
+    let mut best = run(records, v)?;
+    for _ in 1..repeat {
+        for (b, s) in best.iter_mut().zip(run(records, v)?) {
+            b.time = b.time.min(s.time);
+        }
+    }
+    Ok(best)
+}
+
+fn us(s: f64) -> String {
+    format!("{:.0}", s * 1e6)
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("artemis-qp-bench: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn real_main() -> Result<(), String> {
+    let args = parse()?;
+    let text = std::fs::read_to_string(&args.wbc).map_err(|e| format!("{}: {e}", args.wbc))?;
+    let wbc: WbcFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", args.wbc))?;
+    let base = wbc.solver.clarabel_builder();
+    // The formulation: the configured one for the "configured" row and a plain run, the full
+    // QP for the other sweep rows unless they ask for the condensed one.
+    let configured = format!("condense={}", wbc.solver.condensed);
+    let records = read_file(args.file.as_ref())?;
+    if records.is_empty() {
+        return Err(format!("{}: no records", args.file));
+    }
+    let controller: Vec<Option<Vec<f64>>> = records.iter().map(|r| r.x.clone()).collect();
+    let mut variants = vec![];
+    if args.sweep {
+        for (i, (name, spec)) in SWEEP.iter().enumerate() {
+            let form = if i == 0 {
+                configured.as_str()
+            } else {
+                "condense=false"
+            };
+            let spec = format!("{form},{},{spec}", args.set);
+            variants.push(variant(name, &base, &spec)?);
+        }
+    } else {
+        variants.push(variant(
+            if args.set.is_empty() {
+                "configured"
+            } else {
+                &args.set
+            },
+            &base,
+            &format!("{configured},{}", args.set),
+        )?);
+    }
+    for (n, s) in &args.extra {
+        variants.push(variant(n, &base, s)?);
+    }
+    let online = {
+        let mut t: Vec<f64> = records.iter().map(|r| r.solve_time).collect();
+        t.sort_by(f64::total_cmp);
+        (
+            artemis_qp_bench::quantile(&t, 0.5),
+            artemis_qp_bench::quantile(&t, 0.99),
+            t[t.len() - 1],
+        )
+    };
+    println!(
+        "{} QPs from {} (robot time {:.3}–{:.3} s); solved online in median {} / p99 {} / max {} µs",
+        records.len(),
+        args.file,
+        records[0].t,
+        records[records.len() - 1].t,
+        us(online.0),
+        us(online.1),
+        us(online.2)
+    );
+    println!(
+        "time = fastest of {} pass(es) per QP; accuracy against the controller's solutions in the file\n",
+        args.repeat
+    );
+    println!(
+        "| variant | median µs | p99 µs | max µs | iterations median / max | status | max Δq̈ | max Δf N | max Δτ N·m | dynamics residual | bound violation | bitwise = controller |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut first: Option<(Vec<Solve>, String)> = None;
+    for v in &variants {
+        let solves = match bench(&records, v, args.repeat) {
+            Ok(s) => s,
+            Err(e) => {
+                println!("| {} | failed: {e} |||||||||||", v.name);
+                continue;
+            }
+        };
+        let t = timing(&solves);
+        let a = accuracy(&records, &solves, &controller);
+        let status: Vec<String> = t.status.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        let dev = |k: &str| format!("{:.1e}", a.max_dev.get(k).copied().unwrap_or(f64::NAN));
+        println!(
+            "| {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {:.1e} | {:.1e} | {}/{} |",
+            v.name,
+            us(t.median),
+            us(t.p99),
+            us(t.max),
+            t.iter_median,
+            t.iter_max,
+            status.join(", "),
+            dev("qdd"),
+            dev("f"),
+            dev("tau"),
+            a.eq_residual,
+            a.bound_violation.max(0.0),
+            a.bitwise_equal,
+            a.compared
+        );
+        if first.is_none() {
+            first = Some((solves, v.name.clone()));
+        }
+    }
+    if let (Some(path), Some((solves, name))) = (&args.json, first) {
+        let t = timing(&solves);
+        let a = accuracy(&records, &solves, &controller);
+        let out =
+            serde_json::json!({"variant": name, "timing": t, "accuracy": a, "solves": solves});
+        std::fs::write(
+            path,
+            serde_json::to_string(&out).map_err(|e| e.to_string())?,
+        )
+        .map_err(|e| format!("{path}: {e}"))?;
+    }
+    Ok(())
+}
