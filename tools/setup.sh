@@ -2,6 +2,10 @@
 # Everything a fresh Debian machine with the Rust toolchain and Python 3 + pip needs, beyond
 # what cargo fetches: Debian packages (urdfdom's check_urdf, used by the model tests) and the
 # pinned MuJoCo shared library in .deps/ (tools/setup-deps.sh). Idempotent.
+#
+# `tools/setup.sh --qp-compare` also installs the offline QP solver comparison's Python packages
+# (tools/qp-compare/requirements.txt) into the project-local .venv/ (tools/qp-compare/setup.sh);
+# the tests do not need them.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
@@ -19,3 +23,10 @@ if ((${#missing[@]})); then
 fi
 
 "$root/tools/setup-deps.sh"
+
+for arg in "$@"; do
+    case "$arg" in
+        --qp-compare) "$root/tools/qp-compare/setup.sh" ;;
+        *) echo "setup: unknown option $arg (known: --qp-compare)" >&2; exit 2 ;;
+    esac
+done
