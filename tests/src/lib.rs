@@ -158,6 +158,30 @@ impl Stack {
         kill(Pid::from_raw(pid), sig).expect("kill");
     }
 
+    /// The stack's own folder (process logs; tests put their files here too).
+    pub fn dir(&self) -> &std::path::Path {
+        &self.log_dir
+    }
+
+    /// Starts safety and the controller (with `controller_extra` after `--lockstep`), then
+    /// the sim for `ticks`, all in lockstep.
+    pub fn spawn_lockstep(&mut self, ticks: u64, controller_extra: &[&str]) {
+        self.spawn(
+            "safety",
+            "artemis-safety",
+            &["--config", "config/safety.toml", "--lockstep"],
+        );
+        let mut args = vec!["--lockstep"];
+        args.extend_from_slice(controller_extra);
+        self.spawn("controller", "artemis-controller", &args);
+        let ticks = ticks.to_string();
+        self.spawn(
+            "sim",
+            "artemis-sim",
+            &["--lockstep", "--max-ticks", ticks.as_str()],
+        );
+    }
+
     /// The contents of a process's log so far (for assertion messages).
     pub fn log(&self, name: &str) -> String {
         std::fs::read_to_string(self.log_dir.join(format!("{name}.log"))).unwrap_or_default()

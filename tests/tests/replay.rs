@@ -1,0 +1,83 @@
+//! Replay exactness (issue 10): in lockstep the 500 Hz step runs on every second tick in a
+//! fixed order, so a run is deterministic and `artemis-replay` reproduces it. A short lockstep
+//! run of the real process set (sim with CV7 IMU noise, safety, controller, and the MCAP logger
+//! started first) goes through STAND into BALANCE, with operator set-point changes arriving
+//! asynchronously as they do from the supervisor; `artemis-replay --tol 0` then feeds the
+//! logged inputs to a fresh controller and must reproduce every logged command bit for bit.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use artemis_integration::{Record, Stack, binary, repo_root};
+use artemis_msgs::{FsmState, ModeRequest, OperatorCommand, SetpointField};
+
+#[test]
+fn artemis_replay_reproduces_a_lockstep_balance_run_bit_for_bit() {
+    let ticks = 4000;
+    let mut s = Stack::new("replay");
+    let log = s.dir().join("run.mcap");
+    let log_arg = log.display().to_string();
+    s.spawn("logger", "artemis-logger", &["--output", log_arg.as_str()]);
+    let t0 = Instant::now();
+    while !s.log("logger").contains("services and /tf to") {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "logger not ready: {}",
+            s.log("logger")
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    s.spawn_lockstep(ticks, &[]);
+    let op = s.bus.publisher::<OperatorCommand>().expect("operator");
+    let mut cmd = OperatorCommand::default();
+    cmd.set_mode_request(ModeRequest::Balance);
+    let mut rec = Record::default();
+    let mut next = Instant::now();
+    let done = s.run_until(Duration::from_secs(600), &mut rec, |t| {
+        // The operator's 10 Hz stream (wall time), with a pitch command once BALANCE runs.
+        if t.header.seq > 2500 {
+            cmd.set(SetpointField::Pitch, 0.05);
+        }
+        if Instant::now() >= next {
+            next = Instant::now() + Duration::from_millis(100);
+            cmd.header.seq += 1;
+            cmd.header.stamp_ns = artemis_bus::monotonic_ns();
+            let _ = op.publish(&cmd);
+        }
+        t.header.seq >= ticks
+    });
+    assert!(done.is_some(), "sim did not finish: {}", s.log("sim"));
+    assert_eq!(s.wait_exit("sim", Duration::from_secs(30)), Some(0));
+    let st = rec
+        .controller
+        .iter()
+        .rev()
+        .find(|c| c.tick <= ticks)
+        .expect("controller status");
+    assert_eq!(st.state(), Ok(FsmState::Balance), "{}", s.log("controller"));
+    assert!(st.wbc_solves > 500, "only {} QPs", st.wbc_solves);
+    assert_eq!(st.setpoint_rpy[1], 0.05, "the pitch command never arrived");
+    s.signal("controller", nix::sys::signal::Signal::SIGTERM);
+    s.signal("logger", nix::sys::signal::Signal::SIGTERM);
+    assert_eq!(s.wait_exit("logger", Duration::from_secs(60)), Some(0));
+    let out = Command::new(binary("artemis-replay"))
+        .arg(&log)
+        .args(["--tol", "0"])
+        .current_dir(repo_root())
+        .output()
+        .expect("artemis-replay");
+    let report = String::from_utf8_lossy(&out.stdout);
+    eprintln!("{report}");
+    assert!(
+        out.status.success() && report.contains("MATCH"),
+        "replay differs:\n{report}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Every command of the run was compared (the controller answers every sim tick).
+    let replayed: u64 = report
+        .split_whitespace()
+        .nth(1)
+        .and_then(|n| n.parse().ok())
+        .expect("replayed count");
+    assert!(replayed >= ticks, "replayed only {replayed} ticks");
+}
