@@ -10,6 +10,10 @@
 #   40 s    stop; the log is written to LOG (default logs/balance.mcap) and analysed into
 #           LOG's folder (`artemis-analyze LOG --out DIR`; `--from S --to S` analyses one phase).
 # Usage: tools/balance-run.sh [LOG]      (needs `cargo build --release --bins`)
+#
+# QP_EXPORT=FILE (and optionally QP_EXPORT_EVERY=K) also exports the whole-body QPs the
+# controller solves (`artemis-controller --export-qp FILE --export-qp-every K`,
+# docs/QP-EXPORT.md) through a copy of the profile with those flags on the controller.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -20,7 +24,23 @@ export ARTEMIS_IOX_PREFIX="balrun$$_"
 sup=(target/release/artemis --run-dir "$run")
 probe=(target/release/artemis-bus-probe)
 
-"${sup[@]}" up --lockstep --profile sim-logged --quiet >"$run/up.log" 2>&1 &
+profile=sim-logged
+if [[ -n "${QP_EXPORT:-}" ]]; then
+    profile="$run/sim-logged-qp.toml"
+    mkdir -p "$(dirname "$QP_EXPORT")"
+    python3 - config/launch/sim-logged.toml "$profile" "$QP_EXPORT" "${QP_EXPORT_EVERY:-1}" <<'PY'
+import sys
+src, dst, path, every = sys.argv[1:]
+old = 'lockstep_command = ["target/release/artemis-controller", "--lockstep"]'
+text = open(src).read()
+if old not in text:
+    sys.exit("balance-run: the controller's lockstep_command in " + src + " has changed")
+new = old[:-1] + f', "--export-qp", "{path}", "--export-qp-every", "{every}"]'
+open(dst, "w").write(text.replace(old, new))
+PY
+    echo "balance-run: exporting every ${QP_EXPORT_EVERY:-1}. QP to $QP_EXPORT"
+fi
+"${sup[@]}" up --lockstep --profile "$profile" --quiet >"$run/up.log" 2>&1 &
 up_pid=$!
 trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
 
