@@ -28,7 +28,7 @@ fn artemis_replay_reproduces_a_lockstep_balance_run_bit_for_bit() {
         std::thread::sleep(Duration::from_millis(20));
     }
     s.spawn_lockstep(ticks, &[]);
-    let op = s.bus.publisher::<OperatorCommand>().expect("operator");
+    let mut op = s.bus.publisher::<OperatorCommand>().expect("operator");
     let mut cmd = OperatorCommand::default();
     cmd.set_mode_request(ModeRequest::Balance);
     let mut rec = Record::default();

@@ -254,6 +254,8 @@ fn run() -> Result<(), String> {
     let mut base_quat = [0.0, 0.0, 0.0, 1.0];
     let mut imu_last: Option<ImuSample> = None;
     let mut safety: Option<SafetyStatus> = None;
+    let mut held_safety: Option<SafetyStatus> = None;
+    let mut held_ops: Vec<OperatorCommand> = Vec::with_capacity(16);
     let mut cmd = JointCommand::default();
     let mut status = ControllerStatus::default();
     let mut out = JointCommandOut::default();
@@ -284,8 +286,20 @@ fn run() -> Result<(), String> {
             base_quat = imu.quat;
             imu_last = Some(imu);
         }
-        if let Ok(Some(s)) = safety_sub.latest() {
+        // Safety: the newest status of an earlier tick. In lockstep status k − 1 is always out
+        // before joint state k (the sim waits for it) while status k races with this read, so
+        // only earlier ticks make the input the same in every run and in `artemis-replay`.
+        // (In real time this costs at most one tick of staleness.)
+        let k = js.header.seq;
+        if let Some(s) = held_safety.take_if(|s| s.tick < k) {
             safety = Some(s);
+        }
+        while let Ok(Some(s)) = safety_sub.receive() {
+            if s.tick < k {
+                safety = Some(s);
+            } else {
+                held_safety = Some(s);
+            }
         }
         let mut fsm = FsmInputs {
             safety_ok: false,
@@ -295,13 +309,25 @@ fn run() -> Result<(), String> {
             walk_ready: false,
             walk_stopped: false,
         };
-        let mut operator = None;
+        // Operator commands stamped before this tick's joint state; a later one waits for the
+        // next tick (for the same reason: it may or may not have arrived by now).
         while let Ok(Some(op)) = op_sub.receive() {
             // The service history replays the last operator command to a late joiner; a re-arm
             // or request from before we started is not meant for this controller.
             if op.header.stamp_ns < started_ns {
                 continue;
             }
+            if held_ops.len() == held_ops.capacity() {
+                held_ops.remove(0);
+            }
+            held_ops.push(op);
+        }
+        let due = held_ops
+            .iter()
+            .take_while(|op| op.header.stamp_ns < js.header.stamp_ns)
+            .count();
+        let mut operator = None;
+        for op in held_ops.drain(..due) {
             match op.mode_request() {
                 Ok(ModeRequest::None) => {}
                 Ok(r) => fsm.request = Some(r),

@@ -2,11 +2,15 @@
 //! [`artemis_control::Controller`].
 //!
 //! The controller process, per joint state k, reads the newest IMU sample (finite quaternion),
-//! the newest safety status and every operator command that arrived since its last tick, then
-//! publishes the command with `source_seq = k`. In lockstep nothing else is published between
-//! joint state k and the command for k, so "everything stamped before the logged command"
-//! is exactly what the controller saw. [`replay`] walks the log in stamp order, rebuilds those
-//! inputs, ticks the controller once per logged command and compares every field.
+//! the newest safety status of an earlier tick (`tick < k`) and the operator commands stamped
+//! before joint state k that it has not applied yet, then publishes the command with
+//! `source_seq = k`. In lockstep the sim publishes the IMU sample of a tick before its joint
+//! state, safety status k − 1 before joint state k (it waits for it), and an operator command
+//! stamped before joint state k has arrived when the controller reads it, so these rules give
+//! exactly what the controller saw, whatever the processes' timing (safety status k and an
+//! operator command stamped during the tick race with the controller's read; the controller
+//! leaves them for the next tick). [`replay`] rebuilds those inputs from the log, ticks the
+//! controller once per logged command and compares every field.
 //!
 //! The replay must start where the controller started: log from before the controller comes
 //! up (a logger attached mid-run cannot know the FSM, ramp and estimator state). In real-time
@@ -120,8 +124,6 @@ fn u(v: &Value, k: &str) -> u64 {
 
 enum Ev<'a> {
     Imu(&'a Value),
-    Safety(&'a Value),
-    Op(&'a Value),
     Cmd(&'a Value),
 }
 
@@ -143,13 +145,20 @@ pub fn replay(
     if cmds.is_empty() {
         return Err(ReplayError::NoCommands(topic::<JointCommand>()));
     }
-    // Stamp order; at equal stamps inputs before the command.
+    // IMU samples and commands in stamp order (at equal stamps the input first); safety
+    // statuses by tick and operator commands by their own stamp, taken at each command.
     let mut evs: Vec<(u64, u8, Ev)> = Vec::new();
     evs.extend(imu.iter().map(|(t, v)| (*t, 0, Ev::Imu(v))));
-    evs.extend(safety.iter().map(|(t, v)| (*t, 0, Ev::Safety(v))));
-    evs.extend(ops.iter().map(|(t, v)| (*t, 0, Ev::Op(v))));
     evs.extend(cmds.iter().map(|(t, v)| (*t, 1, Ev::Cmd(v))));
     evs.sort_by_key(|e| (e.0, e.1));
+    let mut safety: Vec<(u64, u64)> = safety
+        .iter()
+        .map(|(_, v)| (u(v, "tick"), u(v, "state")))
+        .collect();
+    safety.sort_by_key(|s| s.0);
+    let mut ops: Vec<&Value> = ops.iter().map(|(_, v)| v).collect();
+    ops.sort_by_key(|v| u(v, "stamp_ns"));
+    let (mut next_safety, mut next_op) = (0usize, 0usize);
     // The controller ignores operator commands from before it started; its first command is
     // the best bound the log has.
     let first_cmd_stamp = cmds.iter().map(|c| c.0).min().unwrap_or(0);
@@ -184,7 +193,7 @@ pub fn replay(
     };
     let mut operator: Option<OperatorCommand> = None;
     let mut out = JointCommandOut::default();
-    for (stamp, _, ev) in evs {
+    for (_, _, ev) in evs {
         match ev {
             Ev::Imu(v) => {
                 let q: [f64; 4] = arr(&v["quat"]);
@@ -193,25 +202,34 @@ pub fn replay(
                     imu_last = Some(v);
                 }
             }
-            Ev::Safety(v) => safety_last = Some((u(v, "state"), u(v, "tick"))),
-            Ev::Op(v) => {
-                if stamp < first_js_stamp {
-                    continue;
-                }
-                if let Ok(m) = ModeRequest::try_from(u(v, "mode_request") as u8)
-                    && m != ModeRequest::None
-                {
-                    fsm.request = Some(m);
-                }
-                fsm.rearm |= u(v, "rearm") == 1;
-                operator = Some(operator_from_json(v));
-            }
             Ev::Cmd(c) => {
                 let k = u(c, "source_seq");
                 let Some(j) = js.get(&k) else {
                     r.missing_joint_state += 1;
                     continue;
                 };
+                while let Some(&(tick, state)) = safety.get(next_safety)
+                    && tick < k
+                {
+                    safety_last = Some((state, tick));
+                    next_safety += 1;
+                }
+                let js_stamp = u(j, "stamp_ns");
+                while let Some(v) = ops.get(next_op)
+                    && u(v, "stamp_ns") < js_stamp
+                {
+                    next_op += 1;
+                    if u(v, "stamp_ns") < first_js_stamp {
+                        continue;
+                    }
+                    if let Ok(m) = ModeRequest::try_from(u(v, "mode_request") as u8)
+                        && m != ModeRequest::None
+                    {
+                        fsm.request = Some(m);
+                    }
+                    fsm.rearm |= u(v, "rearm") == 1;
+                    operator = Some(operator_from_json(v));
+                }
                 fsm.safety_ok = safety_last.is_some_and(|(state, tick)| {
                     state == 0 && k.saturating_sub(tick) <= SAFETY_FRESH_TICKS
                 });
