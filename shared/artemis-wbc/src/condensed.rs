@@ -45,8 +45,7 @@ pub struct Condensed {
     pub c0: Vec<f64>,
     g: Vec<f64>,
     w: Vec<f64>,
-    rhs: Vec<f64>,
-    out: Vec<f64>,
+    pqq: Vec<f64>,
     /// `P'` (row-major `ny × ny`, full symmetric).
     pub p: Vec<f64>,
     /// `q'`.
@@ -69,8 +68,7 @@ impl Condensed {
             c0: vec![0.0; nv],
             g: vec![0.0; nv * ny],
             w: vec![0.0; nv],
-            rhs: vec![0.0; nv],
-            out: vec![0.0; nv],
+            pqq: vec![0.0; nv * nv],
             p: vec![0.0; ny * ny],
             q: vec![0.0; ny],
             a: vec![0.0; m_in * ny],
@@ -85,7 +83,8 @@ impl Condensed {
 
     /// Condenses the full problem given densely: `p` (`n × n`, row-major; only its upper
     /// triangle is read, as clarabel reads it), `c` (`n`), `a` (`(nv + m_in) × n`, the `nv`
-    /// equality rows first) and `b`, with `n = nv + ny`.
+    /// equality rows first) and `b`, with `n = nv + ny`. Every product is written as row
+    /// updates (`y += α x` over contiguous rows), which the compiler vectorises.
     pub fn condense(
         &mut self,
         p: &[f64],
@@ -95,8 +94,14 @@ impl Condensed {
     ) -> Result<(), CondenseError> {
         let (nv, ny, n) = (self.nv, self.ny, self.nv + self.ny);
         debug_assert_eq!(p.len(), n * n);
-        let p = |i: usize, j: usize| if i <= j { p[i * n + j] } else { p[j * n + i] };
         debug_assert_eq!(a.len(), (nv + self.m_in) * n);
+        let pu = |i: usize, j: usize| if i <= j { p[i * n + j] } else { p[j * n + i] };
+        // P_qq, full symmetric, from the upper triangle.
+        for i in 0..nv {
+            for j in 0..nv {
+                self.pqq[i * nv + j] = pu(i, j);
+            }
+        }
         // Cholesky M = L Lᵀ (M is the leading nv × nv block of the equality rows).
         for i in 0..nv {
             for j in 0..=i {
@@ -114,53 +119,82 @@ impl Condensed {
                 }
             }
         }
-        // c₀ = M⁻¹ b_eq and K = −M⁻¹ E, E = A_eq[:, nv..].
-        cholesky_solve(&self.l, nv, &b[..nv], &mut self.w, &mut self.c0);
-        for col in 0..ny {
-            for r in 0..nv {
-                self.rhs[r] = -a[r * n + nv + col];
+        // [K | c₀] = M⁻¹ [−E | b_eq], all columns at once: forward L Z = R, then Lᵀ X = Z.
+        // K is row-major nv × ny; c₀ rides along.
+        for i in 0..nv {
+            let (done, rest) = self.k.split_at_mut(i * ny);
+            let row = &mut rest[..ny];
+            for (x, e) in row.iter_mut().zip(&a[i * n + nv..(i + 1) * n]) {
+                *x = -e;
             }
-            cholesky_solve(&self.l, nv, &self.rhs, &mut self.w, &mut self.out);
-            for r in 0..nv {
-                self.k[r * ny + col] = self.out[r];
+            let mut c0 = b[i];
+            for k in 0..i {
+                let f = self.l[i * nv + k];
+                axpy(row, -f, &done[k * ny..(k + 1) * ny]);
+                c0 -= f * self.c0[k];
             }
+            let d = 1.0 / self.l[i * nv + i];
+            row.iter_mut().for_each(|x| *x *= d);
+            self.c0[i] = c0 * d;
         }
-        // G = P_qq K + P_qy (nv × ny).
+        for i in (0..nv).rev() {
+            let (head, tail) = self.k.split_at_mut((i + 1) * ny);
+            let row = &mut head[i * ny..];
+            let mut c0 = self.c0[i];
+            for k in i + 1..nv {
+                let f = self.l[k * nv + i];
+                axpy(row, -f, &tail[(k - i - 1) * ny..(k - i) * ny]);
+                c0 -= f * self.c0[k];
+            }
+            let d = 1.0 / self.l[i * nv + i];
+            row.iter_mut().for_each(|x| *x *= d);
+            self.c0[i] = c0 * d;
+        }
+        // G = P_qq K + P_qy (row-major nv × ny).
         for r in 0..nv {
-            for col in 0..ny {
-                let mut s = p(r, nv + col);
-                for j in 0..nv {
-                    s += p(r, j) * self.k[j * ny + col];
+            let g = &mut self.g[r * ny..(r + 1) * ny];
+            for (j, x) in g.iter_mut().enumerate() {
+                *x = pu(r, nv + j);
+            }
+            for j in 0..nv {
+                let f = self.pqq[r * nv + j];
+                if f != 0.0 {
+                    axpy(g, f, &self.k[j * ny..(j + 1) * ny]);
                 }
-                self.g[r * ny + col] = s;
             }
         }
-        // P' = Kᵀ G + P_yq K + P_yy (symmetric: fill the upper triangle, mirror).
+        // P' = Kᵀ G + P_yq K + P_yy (row-major ny × ny; clarabel reads the upper triangle).
         for i in 0..ny {
-            for j in i..ny {
-                let mut s = p(nv + i, nv + j);
-                for r in 0..nv {
-                    s +=
-                        self.k[r * ny + i] * self.g[r * ny + j] + p(nv + i, r) * self.k[r * ny + j];
+            for j in 0..ny {
+                self.p[i * ny + j] = pu(nv + i, nv + j);
+            }
+        }
+        for r in 0..nv {
+            let g = &self.g[r * ny..(r + 1) * ny];
+            let k = &self.k[r * ny..(r + 1) * ny];
+            for i in 0..ny {
+                let (kri, pyq) = (k[i], pu(r, nv + i));
+                let row = &mut self.p[i * ny..(i + 1) * ny];
+                if kri != 0.0 {
+                    axpy(row, kri, g);
                 }
-                self.p[i * ny + j] = s;
-                self.p[j * ny + i] = s;
+                if pyq != 0.0 {
+                    axpy(row, pyq, k);
+                }
             }
         }
         // q' = Kᵀ (P_qq c₀ + c_q) + P_yq c₀ + c_y.
-        for r in 0..nv {
-            let mut s = c[r];
-            for j in 0..nv {
-                s += p(r, j) * self.c0[j];
-            }
-            self.w[r] = s;
+        for (r, (w, cr)) in self.w.iter_mut().zip(&c[..nv]).enumerate() {
+            let row = &self.pqq[r * nv..(r + 1) * nv];
+            *w = row.iter().zip(&self.c0).fold(*cr, |s, (a, b)| s + a * b);
         }
-        for i in 0..ny {
-            let mut s = c[nv + i];
-            for r in 0..nv {
-                s += self.k[r * ny + i] * self.w[r] + p(nv + i, r) * self.c0[r];
+        self.q.copy_from_slice(&c[nv..n]);
+        for r in 0..nv {
+            let k = &self.k[r * ny..(r + 1) * ny];
+            axpy(&mut self.q, self.w[r], k);
+            for i in 0..ny {
+                self.q[i] += pu(r, nv + i) * self.c0[r];
             }
-            self.q[i] = s;
         }
         // The inequality rows, on y only.
         for i in 0..self.m_in {
@@ -177,31 +211,18 @@ impl Condensed {
     /// The full solution `[q̈, y]` from `y` into `x` (`nv + ny`).
     pub fn expand(&self, y: &[f64], x: &mut [f64]) {
         let (nv, ny) = (self.nv, self.ny);
-        for r in 0..nv {
-            let mut s = self.c0[r];
-            for i in 0..ny {
-                s += self.k[r * ny + i] * y[i];
-            }
-            x[r] = s;
+        for (r, xr) in x[..nv].iter_mut().enumerate() {
+            let k = &self.k[r * ny..(r + 1) * ny];
+            *xr = k.iter().zip(y).fold(self.c0[r], |s, (a, b)| s + a * b);
         }
         x[nv..nv + ny].copy_from_slice(&y[..ny]);
     }
 }
 
-/// Solves `L Lᵀ z = rhs` into `out` (`L` lower, row-major `n × n`; `tmp` has `n`).
-fn cholesky_solve(l: &[f64], n: usize, rhs: &[f64], tmp: &mut [f64], out: &mut [f64]) {
-    for i in 0..n {
-        let mut s = rhs[i];
-        for k in 0..i {
-            s -= l[i * n + k] * tmp[k];
-        }
-        tmp[i] = s / l[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = tmp[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * out[k];
-        }
-        out[i] = s / l[i * n + i];
+/// `y += α x`.
+#[inline]
+fn axpy(y: &mut [f64], alpha: f64, x: &[f64]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += alpha * x;
     }
 }

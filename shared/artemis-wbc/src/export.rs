@@ -38,7 +38,7 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -448,10 +448,7 @@ impl QpExport {
         let slot = if self.options.blocking {
             self.free.recv().ok()
         } else {
-            match self.free.try_recv() {
-                Ok(s) => Some(s),
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-            }
+            self.free.try_recv().ok()
         };
         let Some(mut s) = slot else {
             self.counters.dropped.fetch_add(1, Ordering::Relaxed);

@@ -337,12 +337,13 @@ impl Wbc {
             }
             c == T0 + (r - R_TMIN)
         };
+        let a_mask = &a_mask;
         let qp = FixedQp::new(
             N,
             M_EQ,
             M_ALL - M_EQ,
             |r, c| r < NV && c < NV,
-            &a_mask,
+            a_mask,
             settings.clarabel(),
         );
         // Condensed: the 32 force and torque variables, the 64 inequality rows (which never

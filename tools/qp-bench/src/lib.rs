@@ -529,9 +529,9 @@ pub struct Accuracy {
 /// `A x − b`, row by row.
 pub fn residual(r: &QpRecord, x: &[f64]) -> Vec<f64> {
     let mut ax = vec![0.0; r.m];
-    for c in 0..r.n {
+    for (c, xc) in x.iter().enumerate().take(r.n) {
         for k in r.a.colptr[c]..r.a.colptr[c + 1] {
-            ax[r.a.rowval[k]] += r.a.nzval[k] * x[c];
+            ax[r.a.rowval[k]] += r.a.nzval[k] * xc;
         }
     }
     ax.iter().zip(&r.b).map(|(a, b)| a - b).collect()
@@ -540,10 +540,10 @@ pub fn residual(r: &QpRecord, x: &[f64]) -> Vec<f64> {
 /// `½xᵀPx + qᵀx` (P stored as its upper triangle).
 pub fn cost(r: &QpRecord, x: &[f64]) -> f64 {
     let mut j: f64 = r.q.iter().zip(x).map(|(a, b)| a * b).sum();
-    for c in 0..r.n {
+    for (c, xc) in x.iter().enumerate().take(r.n) {
         for k in r.p.colptr[c]..r.p.colptr[c + 1] {
             let i = r.p.rowval[k];
-            let v = r.p.nzval[k] * x[i] * x[c];
+            let v = r.p.nzval[k] * x[i] * xc;
             j += if i == c { 0.5 * v } else { v };
         }
     }

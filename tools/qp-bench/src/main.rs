@@ -202,15 +202,15 @@ fn real_main() -> Result<(), String> {
         args.repeat
     );
     println!(
-        "| variant | median µs | p99 µs | max µs | iterations median / max | status | max Δq̈ | max Δf N | max Δτ N·m | dynamics residual | bound violation | bitwise = controller |"
+        "| variant | median µs | p99 µs | max µs | iterations median / max | status | max Δq̈ | max Δf N | max Δτ N·m | max cost excess (rel.) | dynamics residual | bound violation | bitwise = controller |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut first: Option<(Vec<Solve>, String)> = None;
     for v in &variants {
         let solves = match bench(&records, v, args.repeat) {
             Ok(s) => s,
             Err(e) => {
-                println!("| {} | failed: {e} |||||||||||", v.name);
+                println!("| {} | failed: {e} ||||||||||||", v.name);
                 continue;
             }
         };
@@ -219,7 +219,7 @@ fn real_main() -> Result<(), String> {
         let status: Vec<String> = t.status.iter().map(|(k, n)| format!("{k} {n}")).collect();
         let dev = |k: &str| format!("{:.1e}", a.max_dev.get(k).copied().unwrap_or(f64::NAN));
         println!(
-            "| {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {:.1e} | {:.1e} | {}/{} |",
+            "| {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {:.1e} | {:.1e} | {:.1e} | {}/{} |",
             v.name,
             us(t.median),
             us(t.p99),
@@ -230,6 +230,7 @@ fn real_main() -> Result<(), String> {
             dev("qdd"),
             dev("f"),
             dev("tau"),
+            a.cost_excess,
             a.eq_residual,
             a.bound_violation.max(0.0),
             a.bitwise_equal,
