@@ -2,7 +2,7 @@
 """Side-by-side solvers on exported whole-body QPs (issue 10; format: docs/QP-EXPORT.md).
 
     .venv/bin/python tools/qp-compare/compare.py EXPORT.jsonl [--bench target/release/artemis-qp-bench]
-        [--rust-json FILE] [--limit N] [--no-time-limit]
+        [--wbc config/wbc.toml] [--clarabel LABEL:SPEC ...] [--limit N] [--no-time-limit]
 
 Reads every record of an `artemis-controller --export-qp` file, in order, and solves it with
 
@@ -15,9 +15,9 @@ Reads every record of an `artemis-controller --export-qp` file, in order, and so
 * ProxQP (proxsuite, dense backend: 58 variables) with its default tolerance (eps_abs 1e-5,
   eps_rel 0), set up once and then updated, warm started from the previous result. The
   dissertation names ProxQP as its running solver without settings.
-* clarabel, the Rust one (`artemis-qp-bench --json`, run here unless --rust-json gives its
-  output): the controller's settings (`config/wbc.toml` [solver]) and one solver whose values
-  are updated, exactly as the controller runs it.
+* clarabel, the Rust one (`artemis-qp-bench --json`, run from here): the settings of `--wbc`
+  (`config/wbc.toml` [solver]) and one solver whose values are updated, exactly as the
+  controller runs it; `--clarabel LABEL:SPEC` adds rows with other settings.
 
 It reports, per solver: solve time (median / p99 / max), iterations, status counts, the
 deviation of q̈, forces and τ from the controller's clarabel solution stored in each record
@@ -114,7 +114,7 @@ class Osqp:
         self.solver = None
         self.settings = dict(TABLE_4_4)
         if not time_limit:
-            self.settings["time_limit"] = 0.0
+            self.settings["time_limit"] = 1e10  # OSQP 1.x default: none
             self.name = "OSQP (Table 4.4, no time limit)"
 
     def solve(self, p):
@@ -164,15 +164,16 @@ class ProxQp:
         return t, int(info.iter), str(info.status).split(".")[-1], x
 
 
-def rust_clarabel(args):
-    path = args.rust_json
-    if path is None:
-        fd, path = tempfile.mkstemp(suffix=".json")
-        os.close(fd)
-        cmd = [args.bench, args.export, "--json", path, "--repeat", "1"]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+def rust_clarabel(args, spec):
+    fd, path = tempfile.mkstemp(suffix=".json")
+    os.close(fd)
+    cmd = [args.bench, args.export, "--json", path, "--wbc", args.wbc]
+    if spec:
+        cmd += ["--set", spec]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     with open(path) as f:
         data = json.load(f)
+    os.unlink(path)
     return {s["seq"]: s for s in data["solves"]}
 
 
@@ -206,7 +207,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("export")
     ap.add_argument("--bench", default="target/release/artemis-qp-bench")
-    ap.add_argument("--rust-json", help="artemis-qp-bench --json output (else run --bench)")
+    ap.add_argument("--wbc", default="config/wbc.toml", help="the [solver] settings for clarabel")
+    ap.add_argument(
+        "--clarabel",
+        action="append",
+        metavar="LABEL:SPEC",
+        help="an extra clarabel row: artemis-qp-bench --set SPEC on top of --wbc (repeatable)",
+    )
     ap.add_argument("--limit", type=int, help="only the first N records")
     ap.add_argument("--no-time-limit", action="store_true", help="also OSQP without the time limit")
     args = ap.parse_args()
@@ -216,8 +223,12 @@ def main():
         solvers.append(Osqp(time_limit=False))
     solvers.append(ProxQp())
     rows = {s.name: [] for s in solvers}
-    rows["clarabel (Rust, wbc.toml)"] = []
-    rust = rust_clarabel(args)
+    rust = {"clarabel (Rust, wbc.toml)": rust_clarabel(args, "")}
+    for item in args.clarabel or []:
+        label, spec = item.rsplit(":", 1)
+        rust[label] = rust_clarabel(args, spec)
+    for label in rust:
+        rows[label] = []
     for rec in records(args.export, args.limit):
         p = Problem(rec)
         for s in solvers:
@@ -225,10 +236,12 @@ def main():
             rows[s.name].append(
                 {"t": t, "iter": it, "status": status, "m": None if x is None else p.metrics(x)}
             )
-        r = rust.get(p.seq)
-        if r is not None:
+        for label, res in rust.items():
+            r = res.get(p.seq)
+            if r is None:
+                continue
             x = None if r["x"] is None else np.array(r["x"])
-            rows["clarabel (Rust, wbc.toml)"].append(
+            rows[label].append(
                 {
                     "t": r["time"],
                     "iter": r["iterations"],
