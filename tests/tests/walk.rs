@@ -16,6 +16,11 @@ use artemis_msgs::{
 };
 
 const TIMEOUT: Duration = Duration::from_secs(1500);
+
+/// One stack at a time: two lockstep stacks (sim, safety, a two-thread controller each) on a
+/// 2-core machine starve each other past the lockstep wait, and safety then trips on a stale
+/// command.
+static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 const FALL_HEIGHT: f64 = 0.6;
 
 struct Run {
@@ -78,7 +83,13 @@ impl Run {
             .controller
             .iter()
             .find(|c| c.state() == Ok(state))
-            .unwrap_or_else(|| panic!("never reached {state:?}: {}", self.s.log("controller")))
+            .unwrap_or_else(|| {
+                panic!(
+                    "never reached {state:?}: {}\n{}",
+                    self.s.log("controller"),
+                    self.s.log("safety")
+                )
+            })
             .tick
     }
 
@@ -174,6 +185,7 @@ fn within(measured: f64, wanted: f64, share: f64) -> bool {
 
 #[test]
 fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     // Segment ends, s of sim time after WALK starts.
     const IN_PLACE: f64 = 60.0;
     const SEG: f64 = 12.0;
@@ -244,6 +256,7 @@ const PUSH_N: f64 = 40.0;
 
 #[test]
 fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = Run::start("walkfast", 200_000);
     let mut push =
         r.s.bus
