@@ -17,8 +17,6 @@ use artemis_qp_bench::{Solve, Variant, accuracy, run, timing, variant};
 use artemis_wbc::SolverSettings;
 use artemis_wbc::export::read_file;
 
-const USAGE: &str = "usage: artemis-qp-bench FILE [--wbc config/wbc.toml] [--set K=V,...] [--sweep] [--repeat R] [--json OUT]";
-
 /// The settings study: name and `--set` spec on top of the configured settings.
 const SWEEP: &[(&str, &str)] = &[
     ("configured (wbc.toml)", ""),
@@ -61,55 +59,37 @@ struct WbcFile {
     solver: SolverSettings,
 }
 
+/// Solves every QP of a whole-body QP export with clarabel and reports times and accuracy.
+#[derive(clap::Parser)]
+#[command(name = "artemis-qp-bench", version)]
 struct Args {
+    /// The export (JSON Lines, `artemis-controller --export-qp`).
     file: String,
+    /// WBC configuration whose `[solver]` table is the base setting.
+    #[arg(long, default_value = "config/wbc.toml")]
     wbc: String,
+    /// clarabel settings on top of the base (`tol=1e-6,equilibrate=false,...`).
+    #[arg(long, default_value = "")]
     set: String,
+    /// Run the fixed settings study and print one markdown table.
+    #[arg(long)]
     sweep: bool,
-    repeat: usize,
+    /// Solve everything R times and keep each QP's fastest time.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    repeat: u64,
+    /// Write the per-QP results of the first variant here (for `tools/qp-compare`).
+    #[arg(long)]
     json: Option<String>,
+    /// An extra row of the sweep, `NAME:SPEC`; repeatable.
+    #[arg(long = "variant", value_parser = parse_variant)]
     extra: Vec<(String, String)>,
 }
 
-fn parse() -> Result<Args, String> {
-    let mut a = Args {
-        file: String::new(),
-        wbc: "config/wbc.toml".into(),
-        set: String::new(),
-        sweep: false,
-        repeat: 1,
-        json: None,
-        extra: vec![],
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(x) = it.next() {
-        match x.as_str() {
-            "--wbc" => a.wbc = it.next().ok_or("--wbc needs a file")?,
-            "--set" => a.set = it.next().ok_or("--set needs K=V,...")?,
-            "--variant" => {
-                // --variant NAME=SPEC: an extra row of the sweep.
-                let v = it.next().ok_or("--variant needs NAME:SPEC")?;
-                let (n, s) = v.split_once(':').ok_or("--variant NAME:SPEC")?;
-                a.extra.push((n.to_string(), s.to_string()));
-            }
-            "--sweep" => a.sweep = true,
-            "--repeat" => {
-                a.repeat = it
-                    .next()
-                    .and_then(|v| v.parse().ok())
-                    .filter(|r| *r > 0)
-                    .ok_or("--repeat needs a positive number")?
-            }
-            "--json" => a.json = Some(it.next().ok_or("--json needs a file")?),
-            "-h" | "--help" => return Err(USAGE.into()),
-            s if s.starts_with('-') => return Err(format!("unknown option {s:?}\n{USAGE}")),
-            s => a.file = s.to_string(),
-        }
-    }
-    if a.file.is_empty() {
-        return Err(USAGE.into());
-    }
-    Ok(a)
+fn parse_variant(v: &str) -> Result<(String, String), String> {
+    let (n, s) = v
+        .split_once(':')
+        .ok_or_else(|| format!("{v:?}: expected NAME:SPEC"))?;
+    Ok((n.to_string(), s.to_string()))
 }
 
 fn bench(
@@ -141,7 +121,7 @@ fn main() -> ExitCode {
 }
 
 fn real_main() -> Result<(), String> {
-    let args = parse()?;
+    let args = <Args as clap::Parser>::parse();
     let text = std::fs::read_to_string(&args.wbc).map_err(|e| format!("{}: {e}", args.wbc))?;
     let wbc: WbcFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", args.wbc))?;
     let base = wbc.solver.clarabel_builder();
@@ -207,7 +187,7 @@ fn real_main() -> Result<(), String> {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut first: Option<(Vec<Solve>, String)> = None;
     for v in &variants {
-        let solves = match bench(&records, v, args.repeat) {
+        let solves = match bench(&records, v, args.repeat as usize) {
             Ok(s) => s,
             Err(e) => {
                 println!("| {} | failed: {e} ||||||||||||", v.name);
