@@ -15,6 +15,7 @@ use artemis_msgs::CommandMode;
 use artemis_wbc::{Ref3, SolveInfo, Wbc, WbcInput, WbcSolution};
 
 use crate::config::BalanceConfig;
+use crate::reference::{Generalized, JointReferences};
 use crate::{JointCommandOut, PlanInput};
 
 /// What one BALANCE step reports besides the command.
@@ -43,14 +44,10 @@ pub struct Balance {
     /// centre, and with height commands, at `com_rate`.
     com_ref: Vec3,
     rpy: [f64; 3],
-    q_des: [f64; N_JOINTS],
-    dq_des: [f64; N_JOINTS],
+    refs: JointReferences,
     last_time: f64,
-    q: Vec<f64>,
-    v: Vec<f64>,
+    state: Generalized,
     posture: [f64; N_JOINTS],
-    lower: [f64; N_JOINTS],
-    upper: [f64; N_JOINTS],
     /// The last solution, for status.
     pub last: Option<WbcSolution>,
 }
@@ -62,10 +59,6 @@ fn rate_limit(x: f64, target: f64, rate: f64, dt: f64) -> f64 {
 impl Balance {
     /// Builds BALANCE with its WBC.
     pub fn new(model: &Model, wbc: Wbc, config: BalanceConfig, posture: [f64; N_JOINTS]) -> Self {
-        let mut lower = [0.0; N_JOINTS];
-        let mut upper = [0.0; N_JOINTS];
-        lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
-        upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
         Balance {
             wbc,
             config,
@@ -77,14 +70,10 @@ impl Balance {
             height: 0.0,
             com_ref: Vec3::zeros(),
             rpy: [0.0; 3],
-            q_des: [0.0; N_JOINTS],
-            dq_des: [0.0; N_JOINTS],
+            refs: JointReferences::new(model, config.integrator_leak, config.max_tracking_error),
             last_time: 0.0,
-            q: model.neutral(),
-            v: vec![0.0; model.nv],
+            state: Generalized::new(model),
             posture,
-            lower,
-            upper,
             last: None,
         }
     }
@@ -110,16 +99,6 @@ impl Balance {
         self.active
     }
 
-    fn load_state(&mut self, est: &StateEstimate, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
-        self.q[0..3].copy_from_slice(&est.base_position);
-        self.q[3..7].copy_from_slice(&est.base_quat);
-        artemis_model::normalize(&mut self.q);
-        self.q[7..].copy_from_slice(q);
-        self.v[0..3].copy_from_slice(&est.base_lin_vel);
-        self.v[3..6].copy_from_slice(&est.base_ang_vel);
-        self.v[6..].copy_from_slice(dq);
-    }
-
     /// One 500 Hz step on the estimate `est`. BALANCE starts its joint references from the
     /// STAND command in `p` (the command in force when it began), so they do not jump.
     /// Returns the report, as `Err` when the WBC gave no solution (the caller falls back).
@@ -131,12 +110,12 @@ impl Balance {
         out: &mut JointCommandOut,
     ) -> Result<BalanceReport, BalanceReport> {
         let (time, q, dq, setpoint) = (p.inputs.time, &p.inputs.q, &p.inputs.dq, &p.setpoint);
-        self.load_state(est, q, dq);
+        self.state.load(est, q, dq);
         if !self.active {
             // Hold the support as found: stance points where they are, heading as it is,
             // height as it is; the CoM target starts where the CoM is and moves over the
             // support centre.
-            self.wbc.update_model(model, &self.q, &self.v);
+            self.wbc.update_model(model, &self.state.q, &self.state.v);
             let st = *self.wbc.state();
             self.stance_points = st.points;
             self.support_center = st.points.iter().sum::<Vec3>() / 4.0;
@@ -148,8 +127,7 @@ impl Balance {
             self.rpy = [rpy[0], rpy[1], 0.0];
             // From the measured joints: BALANCE starts after STAND (where they sit on STAND's
             // references) or after WALK (where STAND's posture is far from the stride).
-            self.q_des = *q;
-            self.dq_des = [0.0; N_JOINTS];
+            self.refs.start(q, &[0.0; N_JOINTS]);
             self.last_time = time;
             self.active = true;
         }
@@ -181,8 +159,8 @@ impl Balance {
         // take away the very support that has to catch a lean toward it.
         let contact = [true; 4];
         let inp = WbcInput {
-            q: &self.q,
-            v: &self.v,
+            q: &self.state.q,
+            v: &self.state.v,
             contact,
             com: Ref3 {
                 pos: com_target,
@@ -212,22 +190,9 @@ impl Balance {
         };
         report.info = Some(sol.info);
         self.last = Some(sol);
-        // Integrate q̈ into the joint references, leaking toward the measurement so that the
-        // PD corrects the model's error over a short horizon and never builds up.
-        let leak = (c.integrator_leak * dt).min(1.0);
-        for k in 0..N_JOINTS {
-            let qdd = sol.qdd[6 + k];
-            self.dq_des[k] += qdd * dt;
-            self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
-            self.q_des[k] += self.dq_des[k] * dt + 0.5 * qdd * dt * dt;
-            self.q_des[k] += (q[k] - self.q_des[k]) * leak;
-            let e = c.max_tracking_error;
-            self.q_des[k] = self.q_des[k]
-                .clamp(q[k] - e, q[k] + e)
-                .clamp(self.lower[k], self.upper[k]);
-        }
-        out.q_des = self.q_des;
-        out.dq_des = self.dq_des;
+        self.refs.integrate(&sol.qdd, q, dq, dt);
+        out.q_des = self.refs.q_des;
+        out.dq_des = self.refs.dq_des;
         out.tau_ff = sol.tau;
         out.kp = c.kp;
         out.kd = c.kd;

@@ -21,6 +21,7 @@ pub mod compensation;
 pub mod config;
 pub mod fsm;
 pub mod operator;
+mod reference;
 pub mod stand;
 pub mod walk;
 

@@ -29,6 +29,7 @@ use artemis_msgs::CommandMode;
 use artemis_wbc::{Ref3, SolveInfo, SwingRef, Wbc, WbcInput, WbcParams, WbcSolution};
 
 use crate::config::WalkConfig;
+use crate::reference::{Generalized, JointReferences};
 use crate::stand::min_jerk;
 use crate::{JointCommandOut, PlanInput};
 
@@ -135,16 +136,10 @@ pub struct Walk {
     touchdown_count: u32,
     /// Velocity correction from the stride-averaged velocity error, heading frame.
     velocity_correction: [f64; 2],
-    q_des: [f64; N_JOINTS],
-    dq_des: [f64; N_JOINTS],
+    refs: JointReferences,
     last_time: f64,
-    q: Vec<f64>,
-    v: Vec<f64>,
+    state: Generalized,
     posture: [f64; N_JOINTS],
-    lower: [f64; N_JOINTS],
-    upper: [f64; N_JOINTS],
-    integrator_leak: f64,
-    max_tracking_error: f64,
     /// The last solution, for status.
     pub last: Option<WbcSolution>,
 }
@@ -160,10 +155,6 @@ impl Walk {
         posture: [f64; N_JOINTS],
         (integrator_leak, max_tracking_error): (f64, f64),
     ) -> Self {
-        let mut lower = [0.0; N_JOINTS];
-        let mut upper = [0.0; N_JOINTS];
-        lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
-        upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
         Walk {
             wbc,
             config,
@@ -191,16 +182,10 @@ impl Walk {
             touchdowns: [(Vec3::zeros(), 0.0); 2],
             touchdown_count: 0,
             velocity_correction: [0.0; 2],
-            q_des: [0.0; N_JOINTS],
-            dq_des: [0.0; N_JOINTS],
+            refs: JointReferences::new(model, integrator_leak, max_tracking_error),
             last_time: 0.0,
-            q: model.neutral(),
-            v: vec![0.0; model.nv],
+            state: Generalized::new(model),
             posture,
-            lower,
-            upper,
-            integrator_leak,
-            max_tracking_error,
             last: None,
         }
     }
@@ -234,16 +219,6 @@ impl Walk {
         self.phase_since = time;
     }
 
-    fn load_state(&mut self, est: &StateEstimate, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
-        self.q[0..3].copy_from_slice(&est.base_position);
-        self.q[3..7].copy_from_slice(&est.base_quat);
-        artemis_model::normalize(&mut self.q);
-        self.q[7..].copy_from_slice(q);
-        self.v[0..3].copy_from_slice(&est.base_lin_vel);
-        self.v[3..6].copy_from_slice(&est.base_ang_vel);
-        self.v[6..].copy_from_slice(dq);
-    }
-
     fn enter(&mut self, p: &PlanInput, est: &StateEstimate) {
         let st = *self.wbc.state();
         let time = p.inputs.time;
@@ -271,8 +246,7 @@ impl Walk {
         self.slow_steps = 0;
         self.touchdown_count = 0;
         self.velocity_correction = [0.0; 2];
-        self.q_des = p.inputs.q;
-        self.dq_des = p.inputs.dq;
+        self.refs.start(&p.inputs.q, &p.inputs.dq);
         self.last_time = time;
         self.set_phase(WalkPhase::Shift, time);
     }
@@ -312,9 +286,9 @@ impl Walk {
         out: &mut JointCommandOut,
     ) -> Result<WalkReport, WalkReport> {
         let (time, q, dq, sp) = (p.inputs.time, &p.inputs.q, &p.inputs.dq, &p.setpoint);
-        self.load_state(est, q, dq);
+        self.state.load(est, q, dq);
         // Step 1 (the estimate) is done; the model quantities at it.
-        self.wbc.update_model(model, &self.q, &self.v);
+        self.wbc.update_model(model, &self.state.q, &self.state.v);
         let st = *self.wbc.state();
         if self.phase == WalkPhase::Idle {
             self.enter(p, est);
@@ -500,8 +474,8 @@ impl Walk {
         let body_rotation = rpy_to_matrix([cmd.rpy[0], cmd.rpy[1], self.heading + cmd.rpy[2]]);
         let yaw_rate = if stepping { cmd.yaw_rate } else { 0.0 };
         let inp = WbcInput {
-            q: &self.q,
-            v: &self.v,
+            q: &self.state.q,
+            v: &self.state.v,
             contact,
             com: Ref3 {
                 pos: com_pos,
@@ -536,20 +510,9 @@ impl Walk {
         };
         report.info = Some(sol.info);
         self.last = Some(sol);
-        let leak = (self.integrator_leak * dt).min(1.0);
-        for k in 0..N_JOINTS {
-            let qdd = sol.qdd[6 + k];
-            self.dq_des[k] += qdd * dt;
-            self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
-            self.q_des[k] += self.dq_des[k] * dt + 0.5 * qdd * dt * dt;
-            self.q_des[k] += (q[k] - self.q_des[k]) * leak;
-            let e = self.max_tracking_error;
-            self.q_des[k] = self.q_des[k]
-                .clamp(q[k] - e, q[k] + e)
-                .clamp(self.lower[k], self.upper[k]);
-        }
-        out.q_des = self.q_des;
-        out.dq_des = self.dq_des;
+        self.refs.integrate(&sol.qdd, q, dq, dt);
+        out.q_des = self.refs.q_des;
+        out.dq_des = self.refs.dq_des;
         out.tau_ff = sol.tau;
         out.kp = c.kp;
         out.kd = c.kd;

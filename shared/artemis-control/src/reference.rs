@@ -1,0 +1,85 @@
+//! What BALANCE and WALK share around the whole-body QP: the generalized state built from the
+//! estimate, and the joint references integrated from the QP's `q̈`, so that the joint PD only
+//! corrects what the model misses (Section 4.3.1.2).
+
+use artemis_estimation::StateEstimate;
+use artemis_joints::N_JOINTS;
+use artemis_model::Model;
+
+/// `q` and `v` (Section 2.3.3) from the estimated base and the measured joints.
+#[derive(Debug)]
+pub(crate) struct Generalized {
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+impl Generalized {
+    pub fn new(model: &Model) -> Self {
+        Generalized {
+            q: model.neutral(),
+            v: vec![0.0; model.nv],
+        }
+    }
+
+    pub fn load(&mut self, est: &StateEstimate, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
+        self.q[0..3].copy_from_slice(&est.base_position);
+        self.q[3..7].copy_from_slice(&est.base_quat);
+        artemis_model::normalize(&mut self.q);
+        self.q[7..].copy_from_slice(q);
+        self.v[0..3].copy_from_slice(&est.base_lin_vel);
+        self.v[3..6].copy_from_slice(&est.base_ang_vel);
+        self.v[6..].copy_from_slice(dq);
+    }
+}
+
+/// Joint references `q_des`, `q̇_des` integrated from the WBC's `q̈`, leaking toward the
+/// measurement so the PD corrects the model's error over a short horizon and never builds
+/// up; within `max_error` of the measurement and inside the soft limits.
+#[derive(Debug)]
+pub(crate) struct JointReferences {
+    pub q_des: [f64; N_JOINTS],
+    pub dq_des: [f64; N_JOINTS],
+    lower: [f64; N_JOINTS],
+    upper: [f64; N_JOINTS],
+    leak: f64,
+    max_error: f64,
+}
+
+impl JointReferences {
+    pub fn new(model: &Model, leak: f64, max_error: f64) -> Self {
+        let mut lower = [0.0; N_JOINTS];
+        let mut upper = [0.0; N_JOINTS];
+        lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
+        upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
+        JointReferences {
+            q_des: [0.0; N_JOINTS],
+            dq_des: [0.0; N_JOINTS],
+            lower,
+            upper,
+            leak,
+            max_error,
+        }
+    }
+
+    /// Restarts the references at `q`, `dq`.
+    pub fn start(&mut self, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
+        self.q_des = *q;
+        self.dq_des = *dq;
+    }
+
+    /// One step of length `dt` with the joint part of the QP's `q̈` (`qdd[6..]`).
+    pub fn integrate(&mut self, qdd: &[f64], q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS], dt: f64) {
+        let leak = (self.leak * dt).min(1.0);
+        for k in 0..N_JOINTS {
+            let a = qdd[6 + k];
+            self.dq_des[k] += a * dt;
+            self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
+            self.q_des[k] += self.dq_des[k] * dt + 0.5 * a * dt * dt;
+            self.q_des[k] += (q[k] - self.q_des[k]) * leak;
+            let e = self.max_error;
+            self.q_des[k] = self.q_des[k]
+                .clamp(q[k] - e, q[k] + e)
+                .clamp(self.lower[k], self.upper[k]);
+        }
+    }
+}
