@@ -72,7 +72,8 @@ pub struct Stack {
     pub controller: Subscriber<ControllerStatus>,
     /// Joint states, once a test asks for them ([`Stack::record_joints`]).
     pub joints: Option<Subscriber<JointState>>,
-    log_dir: PathBuf,
+    /// Process logs; removed when the stack drops, kept (and named on stderr) if the test failed.
+    log_dir: Option<tempfile::TempDir>,
 }
 
 impl Stack {
@@ -86,8 +87,10 @@ impl Stack {
         let controller = bus
             .subscriber::<ControllerStatus>()
             .expect("controller sub");
-        let log_dir = std::env::temp_dir().join(format!("artemis-it-{prefix}"));
-        let _ = std::fs::create_dir_all(&log_dir);
+        let log_dir = tempfile::Builder::new()
+            .prefix(&format!("artemis-it-{tag}-"))
+            .tempdir()
+            .expect("scratch dir");
         Stack {
             prefix,
             procs: Vec::new(),
@@ -96,7 +99,7 @@ impl Stack {
             safety,
             controller,
             joints: None,
-            log_dir,
+            log_dir: Some(log_dir),
         }
     }
 
@@ -111,8 +114,7 @@ impl Stack {
 
     /// Starts binary `bin` with `args` as process `name`; stderr and stdout go to a log file.
     pub fn spawn(&mut self, name: &str, bin: &str, args: &[&str]) {
-        let log =
-            std::fs::File::create(self.log_dir.join(format!("{name}.log"))).expect("log file");
+        let log = std::fs::File::create(self.dir().join(format!("{name}.log"))).expect("log file");
         let child = Command::new(binary(bin))
             .args(args)
             .current_dir(repo_root())
@@ -160,7 +162,7 @@ impl Stack {
 
     /// The stack's own folder (process logs; tests put their files here too).
     pub fn dir(&self) -> &std::path::Path {
-        &self.log_dir
+        self.log_dir.as_ref().expect("dropped only in Drop").path()
     }
 
     /// Starts safety and the controller (with `controller_extra` after `--lockstep`), then
@@ -184,7 +186,7 @@ impl Stack {
 
     /// The contents of a process's log so far (for assertion messages).
     pub fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.log_dir.join(format!("{name}.log"))).unwrap_or_default()
+        std::fs::read_to_string(self.dir().join(format!("{name}.log"))).unwrap_or_default()
     }
 
     /// Drains ground truth, safety and controller status until `pred` holds for a ground-truth
@@ -251,5 +253,10 @@ impl Drop for Stack {
             let _ = p.child.wait();
         }
         let _ = artemis_bus::cleanup_dead_nodes(self.bus.config());
+        if std::thread::panicking()
+            && let Some(d) = self.log_dir.take()
+        {
+            eprintln!("process logs kept in {}", d.keep().display());
+        }
     }
 }

@@ -51,7 +51,12 @@ fn a_missing_or_bad_scene_stops_the_sim_with_an_error_naming_it() {
     let log = s.log("sim");
     assert!(log.contains("config/scenes/nosuch.toml"), "{log}");
 
-    let bad = std::env::temp_dir().join(format!("artemis-bad-scene-{}.toml", std::process::id()));
+    let bad_file = tempfile::Builder::new()
+        .prefix("artemis-bad-scene-")
+        .suffix(".toml")
+        .tempfile()
+        .unwrap();
+    let bad = bad_file.path();
     std::fs::write(
         &bad,
         "[[random_boxes]]\ncount = 0\nx = [1, 2]\ny = [0, 1]\nmax_height = 0.02\nseed = 1\n",
@@ -65,5 +70,4 @@ fn a_missing_or_bad_scene_stops_the_sim_with_an_error_naming_it() {
         log.contains(bad.to_str().unwrap()) && log.contains("random_boxes[0].count"),
         "{log}"
     );
-    let _ = std::fs::remove_file(bad);
 }

@@ -96,7 +96,7 @@ fn zombies_of(ppid: u32) -> Vec<u32> {
 fn controller_restart_through_the_supervisor_stays_passive_until_rearm_and_cycles_leave_nothing_behind()
  {
     let mut s = Stack::new("sup");
-    let run_dir = std::env::temp_dir().join(format!("artemis-it-run-{}", s.prefix));
+    let run_dir = s.dir().join("run");
     std::fs::create_dir_all(&run_dir).unwrap();
     let profile = profile(&run_dir);
     let run_dir_s = run_dir.display().to_string();

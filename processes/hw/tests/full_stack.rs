@@ -137,7 +137,6 @@ fn stalled_imu_trips_safety_and_the_hardware_damps() {
     assert_eq!(torque_enable(&rig.upper, 1), 3);
     stop.store(true, Ordering::Relaxed);
     controller.join().unwrap();
-    let dir = rig.dir.clone();
     let text = {
         let logs = rig.logs();
         drop(rig);
@@ -147,7 +146,6 @@ fn stalled_imu_trips_safety_and_the_hardware_damps() {
     assert!(text.contains("applied SafetyDamping"), "{text}");
     assert!(text.contains("imu_stale"), "{text}");
     assert!(text.contains("IMU stream stale"), "{text}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

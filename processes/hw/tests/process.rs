@@ -14,7 +14,8 @@ const REPO_CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/hw.
 struct Rig {
     lower: Emulator,
     upper: Emulator,
-    config: String,
+    /// Removed when the rig drops.
+    config: tempfile::TempPath,
     prefix: BusConfig,
 }
 
@@ -42,10 +43,12 @@ fn rig(tag: &str) -> Rig {
         // Do not put SCHED_FIFO threads on a shared 2-core test machine.
         .replace("lock_memory = true", "lock_memory = false")
         .replace("priority = 80", "priority = 0");
-    let config = std::env::temp_dir()
-        .join(format!("artemis-hw-{tag}-{}.toml", std::process::id()))
-        .to_string_lossy()
-        .into_owned();
+    let config = tempfile::Builder::new()
+        .prefix(&format!("artemis-hw-{tag}-"))
+        .suffix(".toml")
+        .tempfile()
+        .unwrap()
+        .into_temp_path();
     std::fs::write(&config, text).unwrap();
     Rig {
         lower,
@@ -57,7 +60,9 @@ fn rig(tag: &str) -> Rig {
 
 fn start(r: &Rig) -> Child {
     Command::new(EXE)
-        .args(["--config", &r.config, "--bus-prefix", &r.prefix.prefix])
+        .arg("--config")
+        .arg(&r.config)
+        .args(["--bus-prefix", &r.prefix.prefix])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()

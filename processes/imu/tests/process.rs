@@ -11,21 +11,26 @@ use cv7_emulator::{Cv7Model, Emulator, Faults, spawn};
 const EXE: &str = env!("CARGO_BIN_EXE_artemis-imu");
 const REPO_CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/hw.toml");
 
-fn config(emu: &Emulator, tag: &str) -> String {
+/// The repository's hw.toml on the emulator's port, removed when the test ends.
+fn config(emu: &Emulator, tag: &str) -> tempfile::TempPath {
     let text = std::fs::read_to_string(REPO_CONFIG)
         .unwrap()
         .replace("/dev/artemis-imu", &emu.path);
-    let p = std::env::temp_dir()
-        .join(format!("artemis-imu-{tag}-{}.toml", std::process::id()))
-        .to_string_lossy()
-        .into_owned();
+    let p = tempfile::Builder::new()
+        .prefix(&format!("artemis-imu-{tag}-"))
+        .suffix(".toml")
+        .tempfile()
+        .unwrap()
+        .into_temp_path();
     std::fs::write(&p, text).unwrap();
     p
 }
 
-fn start(cfg: &str, prefix: &BusConfig) -> Child {
+fn start(cfg: &std::path::Path, prefix: &BusConfig) -> Child {
     Command::new(EXE)
-        .args(["--config", cfg, "--bus-prefix", &prefix.prefix])
+        .arg("--config")
+        .arg(cfg)
+        .args(["--bus-prefix", &prefix.prefix])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()

@@ -186,4 +186,6 @@ fn run(strict: bool) {
     assert!(ticks[0] > 2000, "attached mid-run");
     let span = ticks[ticks.len() - 1] - ticks[0];
     assert!(span >= 60_000, "{span} ticks logged = 60 s of sim time");
+    // Kept for a look when an assertion fails; a passing run leaves nothing behind.
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -14,7 +14,7 @@ use artemis_msgs::{
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -24,10 +24,14 @@ use std::time::{Duration, Instant};
 /// The two tests each run a 1 kHz publisher and a logger; on 2 cores they run one at a time.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("artemis-logger-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A scratch file named after `name`, removed when the test ends.
+fn tmp(name: &str) -> tempfile::TempPath {
+    tempfile::Builder::new()
+        .prefix("artemis-logger-test-")
+        .suffix(&format!("-{name}"))
+        .tempfile()
+        .unwrap()
+        .into_temp_path()
 }
 
 fn q_of(k: u64) -> [f64; N_JOINTS] {
@@ -109,7 +113,7 @@ struct Run {
 
 /// Starts the publisher, lets it run `before`, then starts the logger and waits until it is
 /// logging.
-fn start(tag: &str, out: &PathBuf, extra: &[&str], before: Duration) -> Run {
+fn start(tag: &str, out: &Path, extra: &[&str], before: Duration) -> Run {
     let cfg = BusConfig::unique_for_test(tag);
     let stop = Arc::new(AtomicBool::new(false));
     let last = Arc::new(AtomicU64::new(0));

@@ -4,12 +4,16 @@ use artemis_log::read::{read_file, read_log};
 use artemis_log::{LogWriter, TF_TOPIC, TfTree, WriterOptions, recover};
 use artemis_msgs::{ImuSample, JointState, SimGroundTruth};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("artemis-log-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A scratch file named after `name`, removed when the test ends.
+fn tmp(name: &str) -> tempfile::TempPath {
+    tempfile::Builder::new()
+        .prefix("artemis-log-test-")
+        .suffix(&format!("-{name}"))
+        .tempfile()
+        .unwrap()
+        .into_temp_path()
 }
 
 fn tree() -> TfTree {

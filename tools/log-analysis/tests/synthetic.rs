@@ -9,12 +9,16 @@ use artemis_msgs::{
     ControllerStatus, JointState, N_JOINTS, OperatorCommand, SetpointField, SimGroundTruth,
 };
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("artemis-analysis-test-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A scratch file named after `name`, removed when the test ends.
+fn tmp(name: &str) -> tempfile::TempPath {
+    tempfile::Builder::new()
+        .prefix("artemis-analysis-test-")
+        .suffix(&format!("-{name}"))
+        .tempfile()
+        .unwrap()
+        .into_temp_path()
 }
 
 struct Synth {

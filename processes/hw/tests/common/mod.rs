@@ -84,6 +84,15 @@ pub struct Rig {
     pub procs: Procs,
 }
 
+impl Drop for Rig {
+    /// A failed test keeps its logs and configs; a passing one leaves nothing in the temp folder.
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
 impl Rig {
     /// Starts the emulators and the hardware, IMU and safety processes.
     pub fn start() -> Rig {
