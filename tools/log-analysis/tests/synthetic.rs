@@ -186,9 +186,11 @@ fn constant_velocity_with_known_power_gives_the_known_cot_and_froude() {
     assert!(r.com_vz.iter().all(|v| v.abs() < 1e-6));
     assert!(r.csv().lines().count() == r.t.len() + 1);
 
-    let dir = tmp("plots");
-    std::fs::create_dir_all(&dir).unwrap();
-    let files = artemis_log_analysis::plot::write_all(&r, &dir).unwrap();
+    let dir = tempfile::Builder::new()
+        .prefix("artemis-analysis-plots-")
+        .tempdir()
+        .unwrap();
+    let files = artemis_log_analysis::plot::write_all(&r, dir.path()).unwrap();
     assert_eq!(files.len(), 6);
     for f in files {
         let bytes = std::fs::read(&f).unwrap();
