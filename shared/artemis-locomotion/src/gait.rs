@@ -26,6 +26,11 @@ pub struct GaitConfig {
     pub late_extension: f64,
     /// Shortest stance before a foot may lift off again, s.
     pub min_stance: f64,
+    /// Walking (`LOP = 1`): an early touchdown brings the other foot's lift-off forward to
+    /// it, so the step ends on contact instead of holding a double support until the
+    /// scheduled time (over unseen obstacles that double support kills the lateral sway
+    /// the next stance needs).
+    pub lift_off_at_early_touchdown: bool,
 }
 
 impl Default for GaitConfig {
@@ -35,6 +40,7 @@ impl Default for GaitConfig {
             early_touchdown: 0.6,
             late_extension: 0.1,
             min_stance: 0.02,
+            lift_off_at_early_touchdown: false,
         }
     }
 }
@@ -225,6 +231,12 @@ impl GaitScheduler {
                 self.swinging[f] = false;
                 self.phase_start[f] = time;
                 let late = (on_time && s > 1.0 + 1e-9) || forced;
+                if early
+                    && self.config.lift_off_at_early_touchdown
+                    && self.lift_off_percentage >= 1.0 - 1e-9
+                {
+                    self.next_lift = self.next_lift.min(time);
+                }
                 return Some(GaitEvent::Touchdown {
                     foot: f,
                     early,
@@ -406,6 +418,7 @@ mod tests {
             early_touchdown: 0.6,
             late_extension: 0.1,
             min_stance: 0.0,
+            lift_off_at_early_touchdown: false,
         });
         g.start(0.0, 0);
         assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
@@ -426,7 +439,7 @@ mod tests {
         assert_eq!(g.update(0.4, [true, true]), Some(GaitEvent::LiftOff(1)));
         // Late: no contact at 0.8 s; the swing carries on, the left foot waits.
         assert_eq!(g.update(0.8, [true, false]), None);
-        assert!(g.timing(1).swinging);
+        assert!(g.timing(1).swinging && g.timing(1).remaining_swing == 0.0);
         assert_eq!(g.update(0.85, [true, false]), None);
         assert!(g.timing(1).late && g.timing(1).swinging);
         assert!(g.timing(0).imminent_lift_off && !g.timing(0).swinging);
@@ -449,6 +462,39 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn an_early_touchdown_can_start_the_next_swing_at_once() {
+        let mut g = GaitScheduler::new(GaitConfig {
+            swing_time: 0.4,
+            early_touchdown: 0.6,
+            late_extension: 0.1,
+            min_stance: 0.02,
+            lift_off_at_early_touchdown: true,
+        });
+        g.start(0.0, 0);
+        assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
+        assert!(matches!(
+            g.update(0.3, [true, true]),
+            Some(GaitEvent::Touchdown { early: true, .. })
+        ));
+        // The right foot lifts on the same tick, not on schedule at 0.4 s.
+        assert_eq!(g.update(0.3, [true, true]), Some(GaitEvent::LiftOff(1)));
+        // And its swing lasts a full T from there.
+        assert_eq!(g.update(0.68, [true, false]), None);
+        assert!(g.timing(1).swinging && g.timing(1).remaining_swing > 0.019);
+        // An on-time touchdown keeps the schedule: the left lifts at the right's phase 1.
+        let t_down = 0.3 + 0.4 + 1e-10;
+        assert!(matches!(
+            g.update(t_down, [true, true]),
+            Some(GaitEvent::Touchdown {
+                foot: 1,
+                early: false,
+                late: false
+            })
+        ));
+        assert_eq!(g.update(t_down, [true, true]), Some(GaitEvent::LiftOff(0)));
     }
 
     #[test]
