@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, BusConfig, Subscriber};
-use artemis_msgs::{ControllerStatus, JointState, SafetyStatus, SimGroundTruth};
+use artemis_msgs::{ControllerStatus, JointState, OperatorCommand, SafetyStatus, SimGroundTruth};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -258,5 +258,48 @@ impl Drop for Stack {
         {
             eprintln!("process logs kept in {}", d.keep().display());
         }
+    }
+}
+
+/// An operator command kept alive while a lockstep run advances: re-published at 10 Hz of
+/// wall time, as an operator station does (the controller reads only the newest one).
+pub struct OperatorStream {
+    publisher: artemis_bus::Publisher<OperatorCommand>,
+    next: Instant,
+}
+
+impl OperatorStream {
+    /// A publisher on the stack's bus.
+    pub fn new(s: &Stack) -> OperatorStream {
+        OperatorStream {
+            publisher: s
+                .bus
+                .publisher::<OperatorCommand>()
+                .expect("operator publisher"),
+            next: Instant::now(),
+        }
+    }
+
+    /// Runs `s` until ground truth reaches `tick`, publishing `cmd` (new sequence number and
+    /// stamp each time); fails the test with the sim's log if the sim stops first.
+    pub fn run_to(
+        &mut self,
+        s: &mut Stack,
+        rec: &mut Record,
+        cmd: &mut OperatorCommand,
+        tick: u64,
+        timeout: Duration,
+    ) {
+        let (publisher, next) = (&mut self.publisher, &mut self.next);
+        let done = s.run_until(timeout, rec, |t| {
+            if Instant::now() >= *next {
+                *next = Instant::now() + Duration::from_millis(100);
+                cmd.header.seq += 1;
+                cmd.header.stamp_ns = artemis_bus::monotonic_ns();
+                let _ = publisher.publish(cmd);
+            }
+            t.header.seq >= tick
+        });
+        assert!(done.is_some(), "sim did not reach {tick}: {}", s.log("sim"));
     }
 }

@@ -3,9 +3,9 @@
 //! `OperatorCommand`s carrying the mode as a level. The CoM is measured on ground truth: the
 //! sim's base pose and the joint states through `artemis_model::center_of_mass`.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use artemis_integration::{Record, Stack};
+use artemis_integration::{OperatorStream, Record, Stack};
 use artemis_msgs::{
     ControllerStatus, FsmState, JointState, ModeRequest, OperatorCommand, SafetyState,
     SetpointField, SimGroundTruth, SimPush,
@@ -21,21 +21,17 @@ const PUSH_DURATION_S: f64 = 0.1;
 /// A lockstep stack and the operator's 10 Hz stream.
 struct Run {
     s: Stack,
-    op: artemis_bus::Publisher<OperatorCommand>,
+    op: OperatorStream,
     push: artemis_bus::Publisher<SimPush>,
     rec: Record,
     cmd: OperatorCommand,
-    next_op: Instant,
 }
 
 impl Run {
     fn start(tag: &str, ticks: u64) -> Run {
         let mut s = Stack::start_lockstep(tag, ticks, &[]);
         s.record_joints();
-        let op = s
-            .bus
-            .publisher::<OperatorCommand>()
-            .expect("operator publisher");
+        let op = OperatorStream::new(&s);
         let push = s.bus.publisher::<SimPush>().expect("push publisher");
         let mut cmd = OperatorCommand::default();
         cmd.set_mode_request(ModeRequest::Balance);
@@ -45,28 +41,13 @@ impl Run {
             push,
             rec: Record::default(),
             cmd,
-            next_op: Instant::now(),
         }
     }
 
-    /// Runs until ground truth reaches `tick`, publishing the operator command at 10 Hz of
-    /// wall time (the controller only reads the newest one).
+    /// Runs until ground truth reaches `tick`, the operator command streaming at 10 Hz.
     fn run_to(&mut self, tick: u64) {
-        let (op, cmd, next) = (&mut self.op, &mut self.cmd, &mut self.next_op);
-        let done = self.s.run_until(TIMEOUT, &mut self.rec, |t| {
-            if Instant::now() >= *next {
-                *next = Instant::now() + Duration::from_millis(100);
-                cmd.header.seq += 1;
-                cmd.header.stamp_ns = artemis_bus::monotonic_ns();
-                let _ = op.publish(cmd);
-            }
-            t.header.seq >= tick
-        });
-        assert!(
-            done.is_some(),
-            "sim did not reach {tick}: {}",
-            self.s.log("sim")
-        );
+        self.op
+            .run_to(&mut self.s, &mut self.rec, &mut self.cmd, tick, TIMEOUT);
     }
 
     /// The tick on which the controller first reported BALANCE.

@@ -58,7 +58,7 @@ fn a_missing_or_bad_scene_stops_the_sim_with_an_error_naming_it() {
         .unwrap();
     let bad = bad_file.path();
     std::fs::write(
-        &bad,
+        bad,
         "[[random_boxes]]\ncount = 0\nx = [1, 2]\ny = [0, 1]\nmax_height = 0.02\nseed = 1\n",
     )
     .unwrap();

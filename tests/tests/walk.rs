@@ -7,9 +7,9 @@
 //! the feet touching the ground (`SimGroundTruth::non_foot_contacts`), or safety tripping.
 //! Velocities are measured on ground truth over the last 5 s of each segment.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use artemis_integration::{Record, Stack};
+use artemis_integration::{OperatorStream, Record, Stack};
 use artemis_msgs::{
     ControllerStatus, FsmState, ModeRequest, OperatorCommand, SafetyState, SetpointField,
     SimGroundTruth,
@@ -25,10 +25,9 @@ const FALL_HEIGHT: f64 = 0.6;
 
 struct Run {
     s: Stack,
-    op: artemis_bus::Publisher<OperatorCommand>,
+    op: OperatorStream,
     rec: Record,
     cmd: OperatorCommand,
-    next_op: Instant,
 }
 
 impl Run {
@@ -37,10 +36,7 @@ impl Run {
     }
 
     fn from_stack(s: Stack) -> Run {
-        let op = s
-            .bus
-            .publisher::<OperatorCommand>()
-            .expect("operator publisher");
+        let op = OperatorStream::new(&s);
         let mut cmd = OperatorCommand::default();
         cmd.set_mode_request(ModeRequest::Walk);
         cmd.fields =
@@ -50,7 +46,6 @@ impl Run {
             op,
             rec: Record::default(),
             cmd,
-            next_op: Instant::now(),
         }
     }
 
@@ -60,22 +55,10 @@ impl Run {
         self.cmd.yaw_rate = yaw_rate;
     }
 
+    /// Runs until ground truth reaches `tick`, the operator command streaming at 10 Hz.
     fn run_to(&mut self, tick: u64) {
-        let (op, cmd, next) = (&mut self.op, &mut self.cmd, &mut self.next_op);
-        let done = self.s.run_until(TIMEOUT, &mut self.rec, |t| {
-            if Instant::now() >= *next {
-                *next = Instant::now() + Duration::from_millis(100);
-                cmd.header.seq += 1;
-                cmd.header.stamp_ns = artemis_bus::monotonic_ns();
-                let _ = op.publish(cmd);
-            }
-            t.header.seq >= tick
-        });
-        assert!(
-            done.is_some(),
-            "sim did not reach {tick}: {}",
-            self.s.log("sim")
-        );
+        self.op
+            .run_to(&mut self.s, &mut self.rec, &mut self.cmd, tick, TIMEOUT);
     }
 
     fn first_tick_in(&self, state: FsmState) -> u64 {
