@@ -19,10 +19,8 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 log="${1:-logs/balance.mcap}"
 mkdir -p logs "$(dirname "$log")"
-run="$(mktemp -d)"
-export ARTEMIS_IOX_PREFIX="balrun$$_"
-sup=(target/release/artemis --run-dir "$run")
-probe=(target/release/artemis-bus-probe)
+name=balrun
+source tools/scripts/lockstep-run.sh
 
 profile=sim-logged
 if [[ -n "${QP_EXPORT:-}" ]]; then
@@ -40,19 +38,7 @@ open(dst, "w").write(text.replace(old, new))
 PY
     echo "balance-run: exporting every ${QP_EXPORT_EVERY:-1}. QP to $QP_EXPORT"
 fi
-"${sup[@]}" up --lockstep --profile "$profile" --quiet >"$run/up.log" 2>&1 &
-up_pid=$!
-trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
-
-tick() {
-    "${sup[@]}" status --json 2>/dev/null |
-        python3 -c 'import json,sys
-try: print((json.load(sys.stdin).get("robot") or {}).get("joint_state_tick") or 0)
-except Exception: print(0)'
-}
-at() { # wait for sim tick $1 (1 tick = 1 ms of sim time)
-    while (($(tick) < $1)); do sleep 0.02; done
-}
+lockstep_up "$profile"
 
 at 1
 echo "balance-run: process set up (log: $log)"
@@ -73,12 +59,4 @@ for push in "24000 65 0" "28000 -65 0" "32000 0 65" "36000 0 -65"; do
     "${probe[@]}" push body "$fx" "$fy" 0 0.1 >/dev/null
 done
 at 40000
-"${sup[@]}" status
-"${sup[@]}" down >/dev/null
-wait "$up_pid" || true
-trap - EXIT
-if [[ "$log" != logs/sim.mcap ]]; then
-    mv logs/sim.mcap "$log"
-fi
-out="$(dirname "$log")/$(basename "$log" .mcap)-analysis"
-target/release/artemis-analyze "$log" --out "$out"
+lockstep_finish

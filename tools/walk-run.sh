@@ -18,24 +18,10 @@ cd "$root"
 log="${1:-logs/walk.mcap}"
 push_n="${2:-40}"
 mkdir -p logs "$(dirname "$log")"
-run="$(mktemp -d)"
-export ARTEMIS_IOX_PREFIX="walkrun$$_"
-sup=(target/release/artemis --run-dir "$run")
-probe=(target/release/artemis-bus-probe)
+name=walkrun
+source tools/scripts/lockstep-run.sh
 
-"${sup[@]}" up --lockstep --profile sim-logged --quiet >"$run/up.log" 2>&1 &
-up_pid=$!
-trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
-
-tick() {
-    "${sup[@]}" status --json 2>/dev/null |
-        python3 -c 'import json,sys
-try: print((json.load(sys.stdin).get("robot") or {}).get("joint_state_tick") or 0)
-except Exception: print(0)'
-}
-at() { # wait for sim tick $1 (1 tick = 1 ms of sim time)
-    while (($(tick) < $1)); do sleep 0.02; done
-}
+lockstep_up sim-logged
 
 at 1
 echo "walk-run: process set up (log: $log)"
@@ -55,12 +41,4 @@ done
 at 80000
 "${sup[@]}" command --mode balance >/dev/null || true
 at 90000
-"${sup[@]}" status
-"${sup[@]}" down >/dev/null
-wait "$up_pid" || true
-trap - EXIT
-if [[ "$log" != logs/sim.mcap ]]; then
-    mv logs/sim.mcap "$log"
-fi
-out="$(dirname "$log")/$(basename "$log" .mcap)-analysis"
-target/release/artemis-analyze "$log" --out "$out"
+lockstep_finish
