@@ -15,7 +15,18 @@ use artemis_hw::{ChainId, ChainRunner, CycleReport, Fallback, Guard, HwConfig};
 use artemis_msgs::{CommandMode, JointCommand, JointState, SafetyStatus};
 use bear::{Bus, SerialTransport};
 
-const USAGE: &str = "usage: artemis-hardware [--config config/hw.toml] [--bus-prefix PREFIX]";
+/// The hardware interface process: two BEAR chains at 1 kHz, publishes JointState, applies
+/// JointCommand while it and the safety status are fresh, damps on its own otherwise.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-hardware", version, args_override_self = true)]
+struct Args {
+    /// Hardware configuration (the two BEAR chains' ports, baud rate, actuators and real-time settings).
+    #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
+    config: String,
+    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
+    #[arg(long, value_name = "PREFIX")]
+    bus_prefix: Option<String>,
+}
 const TICK: Duration = Duration::from_millis(1);
 
 /// Shared between the main (lower chain) thread and the upper-chain thread.
@@ -34,22 +45,11 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let mut config = "config/hw.toml".to_string();
-    let mut iox = IoxConfig::from_env();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--config" => config = args.next().unwrap_or_else(|| fail(USAGE)),
-            "--bus-prefix" => {
-                iox = IoxConfig::with_prefix(&args.next().unwrap_or_else(|| fail(USAGE)))
-            }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return;
-            }
-            other => fail(format!("unknown argument '{other}'\n{USAGE}")),
-        }
-    }
+    let Args { config, bus_prefix } = clap::Parser::parse();
+    let iox = bus_prefix
+        .as_deref()
+        .map(IoxConfig::with_prefix)
+        .unwrap_or_else(IoxConfig::from_env);
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
 
     // Open both ports first (exclusive: a second hw process is refused here), then bring up.

@@ -14,7 +14,17 @@ use artemis_hw::imu::to_imu_sample;
 use artemis_msgs::ImuSample;
 use mip::{Cv7, Cv7Config, SerialTransport};
 
-const USAGE: &str = "usage: artemis-imu [--config config/hw.toml] [--bus-prefix PREFIX]";
+/// The IMU interface process: configures the 3DM-CV7 and publishes every sample as ImuSample.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-imu", version, args_override_self = true)]
+struct Args {
+    /// Hardware configuration (the `[imu]` section: port, baud rate and sample rate).
+    #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
+    config: String,
+    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
+    #[arg(long, value_name = "PREFIX")]
+    bus_prefix: Option<String>,
+}
 
 fn fail(msg: impl std::fmt::Display) -> ! {
     eprintln!("artemis-imu: {msg}");
@@ -22,22 +32,11 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let mut config = "config/hw.toml".to_string();
-    let mut iox = IoxConfig::from_env();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--config" => config = args.next().unwrap_or_else(|| fail(USAGE)),
-            "--bus-prefix" => {
-                iox = IoxConfig::with_prefix(&args.next().unwrap_or_else(|| fail(USAGE)))
-            }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return;
-            }
-            other => fail(format!("unknown argument '{other}'\n{USAGE}")),
-        }
-    }
+    let Args { config, bus_prefix } = clap::Parser::parse();
+    let iox = bus_prefix
+        .as_deref()
+        .map(IoxConfig::with_prefix)
+        .unwrap_or_else(IoxConfig::from_env);
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
     let Some(imu_cfg) = cfg.imu else {
         fail(format!("{config} has no [imu] section"))
