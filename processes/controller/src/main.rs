@@ -48,18 +48,80 @@ use artemis_msgs::{
 /// Safety is trusted only while its newest status is at most this many joint-state ticks old.
 const SAFETY_FRESH_TICKS: u64 = 20;
 
+/// The controller interface process: one controller tick per joint state (1 kHz), estimation
+/// and the whole-body controller at 500 Hz on a second thread.
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "artemis-controller",
+    version,
+    args_override_self = true,
+    group(clap::ArgGroup::new("fault").multiple(false))
+)]
 struct Args {
+    /// Controller configuration (model, gains, FSM, WBC, operator limits).
+    #[arg(long, value_name = "FILE", default_value = "config/controller.toml")]
     config: String,
+    /// Wait for the plan of each tick (deterministic; what the lockstep sim and replay need).
+    #[arg(long)]
     lockstep: bool,
-    auto_stand: Option<bool>,
-    fault_nan_after_tick: Option<u64>,
-    fault: Option<CommandFault>,
+    /// Do not stand up on its own once safety is OK (overrides `auto_stand` of the config).
+    #[arg(long, overrides_with = "auto_stand")]
+    no_auto_stand: bool,
+    /// Stand up on its own once safety is OK (overrides `auto_stand` of the config).
+    #[arg(long, overrides_with = "no_auto_stand")]
+    auto_stand: bool,
+    /// Write every whole-body QP the planner solves to FILE as JSON Lines (docs/QP-EXPORT.md).
+    #[arg(long, value_name = "FILE", help_heading = "QP export")]
     export_qp: Option<String>,
+    /// With --export-qp: keep every K-th QP (the first is always kept).
+    #[arg(long, value_name = "K", default_value_t = 1, requires = "export_qp",
+          value_parser = clap::value_parser!(u64).range(1..), help_heading = "QP export", allow_negative_numbers = true)]
     export_qp_every: u64,
-    export_qp_max: u64,
+    /// With --export-qp: stop after N records [default: no limit].
+    #[arg(long, value_name = "N", requires = "export_qp",
+          value_parser = clap::value_parser!(u64).range(1..), help_heading = "QP export", allow_negative_numbers = true)]
+    export_qp_max: Option<u64>,
+    /// Test fault: from joint-state tick N on, every command carries a NaN feed-forward torque.
+    #[arg(
+        long,
+        value_name = "N",
+        help_heading = "Fault injection (tests)",
+        allow_negative_numbers = true
+    )]
+    fault_nan_after_tick: Option<u64>,
+    /// Test fault: from tick TICK, ramp JOINT's q_des to RAD (rad) at 1 rad/s.
+    #[arg(long, value_name = "JOINT:TICK:RAD", group = "fault", value_parser = posture_fault,
+          allow_hyphen_values = true, help_heading = "Fault injection (tests)")]
+    fault_posture: Option<CommandFault>,
+    /// Test fault: from tick TICK, add a step of RAD (rad) to JOINT's q_des (a velocity spike).
+    #[arg(long, value_name = "JOINT:TICK:RAD", group = "fault", value_parser = step_fault,
+          allow_hyphen_values = true, help_heading = "Fault injection (tests)")]
+    fault_velocity_step: Option<CommandFault>,
+    /// Test fault: from tick TICK, add AMP·sin(2π·HZ·t) (rad, Hz) to JOINT's q_des.
+    #[arg(long, value_name = "JOINT:TICK:AMP:HZ", group = "fault", value_parser = oscillation_fault,
+          allow_hyphen_values = true, help_heading = "Fault injection (tests)")]
+    fault_oscillation: Option<CommandFault>,
 }
 
-const USAGE: &str = "usage: artemis-controller [--config PATH] [--lockstep] [--no-auto-stand] [--export-qp FILE [--export-qp-every K] [--export-qp-max N]] [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD] [--fault-oscillation JOINT:TICK:AMP:HZ]";
+impl Args {
+    /// `Some(true)` / `Some(false)` if `--auto-stand` / `--no-auto-stand` was given last.
+    fn auto_stand(&self) -> Option<bool> {
+        if self.auto_stand {
+            Some(true)
+        } else if self.no_auto_stand {
+            Some(false)
+        } else {
+            None
+        }
+    }
+
+    /// The one command fault given, if any.
+    fn fault(&self) -> Option<CommandFault> {
+        self.fault_posture
+            .or(self.fault_velocity_step)
+            .or(self.fault_oscillation)
+    }
+}
 
 /// Test-only command faults for the safety checks of issue 4 (`--fault-posture`,
 /// `--fault-velocity-step`, `--fault-oscillation`).
@@ -78,38 +140,47 @@ enum CommandFault {
     },
 }
 
-fn parse_fault(flag: &str, v: &str) -> Result<CommandFault, String> {
+/// `JOINT:TICK:` and the `n` finite numbers after it.
+fn parse_fault(v: &str, n: usize, what: &str) -> Result<(usize, u64, Vec<f64>), String> {
     let f: Vec<&str> = v.split(':').collect();
-    let bad = || format!("{flag} {v:?}: expected JOINT:TICK:RAD (oscillation: JOINT:TICK:AMP:HZ)");
-    let name = *f.first().ok_or_else(bad)?;
+    let bad = || format!("expected {what}");
+    if f.len() != n + 2 {
+        return Err(bad());
+    }
     let j = artemis_msgs::JOINT_NAMES
         .iter()
-        .position(|n| *n == name)
-        .ok_or_else(|| format!("{flag}: unknown joint {name:?}"))?;
-    let tick: u64 = f.get(1).and_then(|x| x.parse().ok()).ok_or_else(bad)?;
-    let num = |i: usize| -> Result<f64, String> {
-        f.get(i)
-            .and_then(|x| x.parse::<f64>().ok())
-            .filter(|x| x.is_finite())
-            .ok_or_else(bad)
-    };
-    Ok(match flag {
-        "--fault-posture" => CommandFault::Posture {
-            j,
-            tick,
-            rad: num(2)?,
-        },
-        "--fault-velocity-step" => CommandFault::Step {
-            j,
-            tick,
-            rad: num(2)?,
-        },
-        _ => CommandFault::Oscillation {
-            j,
-            tick,
-            amp: num(2)?,
-            hz: num(3)?,
-        },
+        .position(|name| *name == f[0])
+        .ok_or_else(|| format!("unknown joint {:?}", f[0]))?;
+    let tick: u64 = f[1].parse().map_err(|_| bad())?;
+    let nums = f[2..]
+        .iter()
+        .map(|x| {
+            x.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(bad)
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((j, tick, nums))
+}
+
+fn posture_fault(v: &str) -> Result<CommandFault, String> {
+    let (j, tick, x) = parse_fault(v, 1, "JOINT:TICK:RAD")?;
+    Ok(CommandFault::Posture { j, tick, rad: x[0] })
+}
+
+fn step_fault(v: &str) -> Result<CommandFault, String> {
+    let (j, tick, x) = parse_fault(v, 1, "JOINT:TICK:RAD")?;
+    Ok(CommandFault::Step { j, tick, rad: x[0] })
+}
+
+fn oscillation_fault(v: &str) -> Result<CommandFault, String> {
+    let (j, tick, x) = parse_fault(v, 2, "JOINT:TICK:AMP:HZ")?;
+    Ok(CommandFault::Oscillation {
+        j,
+        tick,
+        amp: x[0],
+        hz: x[1],
     })
 }
 
@@ -139,59 +210,6 @@ impl CommandFault {
     }
 }
 
-fn parse_args() -> Result<Args, String> {
-    let mut a = Args {
-        config: "config/controller.toml".into(),
-        lockstep: false,
-        auto_stand: None,
-        fault_nan_after_tick: None,
-        fault: None,
-        export_qp: None,
-        export_qp_every: 1,
-        export_qp_max: u64::MAX,
-    };
-    let count = |flag: &str, v: Option<String>| -> Result<u64, String> {
-        let v = v.ok_or_else(|| format!("{flag} needs a number"))?;
-        v.parse::<u64>()
-            .ok()
-            .filter(|n| *n > 0)
-            .ok_or_else(|| format!("{flag} {v:?}: expected a positive whole number"))
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        match arg.as_str() {
-            "--config" => a.config = it.next().ok_or("--config needs a value")?,
-            "--lockstep" => a.lockstep = true,
-            "--no-auto-stand" => a.auto_stand = Some(false),
-            "--auto-stand" => a.auto_stand = Some(true),
-            "--export-qp" => a.export_qp = Some(it.next().ok_or("--export-qp needs a file")?),
-            "--export-qp-every" => a.export_qp_every = count("--export-qp-every", it.next())?,
-            "--export-qp-max" => a.export_qp_max = count("--export-qp-max", it.next())?,
-            "--fault-nan-after-tick" => {
-                let v = it
-                    .next()
-                    .ok_or("--fault-nan-after-tick needs a tick number")?;
-                let tick = v
-                    .parse()
-                    .map_err(|_| format!("--fault-nan-after-tick {v:?}: expected a tick number"))?;
-                a.fault_nan_after_tick = Some(tick);
-            }
-            flag @ ("--fault-posture" | "--fault-velocity-step" | "--fault-oscillation") => {
-                let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
-                a.fault = Some(parse_fault(flag, &v)?);
-            }
-            "-h" | "--help" => {
-                return Err(USAGE.into());
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)")),
-        }
-    }
-    if a.export_qp.is_none() && (a.export_qp_every != 1 || a.export_qp_max != u64::MAX) {
-        return Err("--export-qp-every and --export-qp-max need --export-qp FILE".into());
-    }
-    Ok(a)
-}
-
 fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
@@ -203,9 +221,10 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<(), String> {
-    let args = parse_args()?;
+    let args: Args = clap::Parser::parse();
+    let fault = args.fault();
     let mut config = ControllerConfig::from_file(&args.config).map_err(|e| e.to_string())?;
-    if let Some(auto) = args.auto_stand {
+    if let Some(auto) = args.auto_stand() {
         config.auto_stand = auto;
     }
     let model = Model::load(&config.urdf, &config.actuators).map_err(|e| e.to_string())?;
@@ -217,7 +236,7 @@ fn run() -> Result<(), String> {
         Some(path) => {
             let options = artemis_wbc::export::ExportOptions {
                 every: args.export_qp_every,
-                max_records: args.export_qp_max,
+                max_records: args.export_qp_max.unwrap_or(u64::MAX),
                 capacity: 256,
                 blocking: args.lockstep,
             };
@@ -392,7 +411,7 @@ fn run() -> Result<(), String> {
         {
             cmd.tau_ff[0] = f64::NAN;
         }
-        if let Some(f) = &args.fault
+        if let Some(f) = &fault
             && out.mode == artemis_msgs::CommandMode::Command
         {
             f.apply(js.header.seq, &mut cmd);

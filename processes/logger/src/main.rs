@@ -25,87 +25,53 @@ use std::process::ExitCode;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
 
-const USAGE: &str = "usage: artemis-logger [--output PATH] [--bus-prefix P] [--urdf PATH | --no-tf] [--tf-hz N] [--compression-threads N] [--chunk-kib N] [--flush-ms N] [--idle-ms N] [--duration-s S] [--rt-priority N]";
-
+/// Writes every contract service to one MCAP file (docs/LOGGING.md) until SIGINT/SIGTERM or
+/// --duration-s.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-logger", version, args_override_self = true)]
 struct Args {
+    /// The MCAP file to write [default: logs/artemis-<unix seconds>.mcap].
+    #[arg(long, short = 'o', value_name = "PATH")]
     output: Option<PathBuf>,
+    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
+    #[arg(long, value_name = "P")]
     bus_prefix: Option<String>,
+    /// URDF for the link transforms [default: the repository's models/artemis.urdf].
+    #[arg(long, value_name = "PATH")]
     urdf: Option<PathBuf>,
-    tf: bool,
+    /// Write no transforms (/tf) and need no URDF.
+    #[arg(long)]
+    no_tf: bool,
+    /// Transforms per second (0..=1000; 0 = none).
+    #[arg(long, value_name = "N", default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=1000), allow_negative_numbers = true)]
     tf_hz: u64,
+    /// zstd compression threads (0..=8; 0 = compress on the writer thread).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=8), allow_negative_numbers = true)]
     compression_threads: u32,
+    /// Uncompressed MCAP chunk size at which a chunk is closed, KiB (4..=65536).
+    #[arg(long, value_name = "N", default_value_t = 1024, value_parser = clap::value_parser!(u64).range(4..=65536), allow_negative_numbers = true)]
     chunk_kib: u64,
-    flush: Duration,
-    idle: Duration,
-    duration: Option<Duration>,
+    /// Close a chunk at least this often, ms (10..=600000): bounds what a SIGKILL loses.
+    #[arg(long, value_name = "N", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(10..=600_000), allow_negative_numbers = true)]
+    flush_ms: u64,
+    /// Longest sleep while no joint state arrives, ms (1..=1000).
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000), allow_negative_numbers = true)]
+    idle_ms: u64,
+    /// Stop after this many seconds (> 0) [default: run until a signal].
+    #[arg(long, value_name = "S", value_parser = positive_seconds, allow_negative_numbers = true)]
+    duration_s: Option<Duration>,
+    /// SCHED_FIFO priority of the bus (receiving) thread (1..=99) [default: normal scheduling].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
     rt_priority: Option<i32>,
 }
 
-fn parse_args() -> Result<Option<Args>, String> {
-    let mut a = Args {
-        output: None,
-        bus_prefix: None,
-        urdf: None,
-        tf: true,
-        tf_hz: 100,
-        compression_threads: 1,
-        chunk_kib: 1024,
-        flush: Duration::from_millis(1000),
-        idle: Duration::from_millis(5),
-        duration: None,
-        rt_priority: None,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
-        let int = |name: &str, v: String, lo: u64, hi: u64| {
-            v.parse::<u64>()
-                .ok()
-                .filter(|x| (lo..=hi).contains(x))
-                .ok_or_else(|| format!("{name} {v:?}: expected an integer in {lo}..={hi}"))
-        };
-        match arg.as_str() {
-            "--output" | "-o" => a.output = Some(value("--output")?.into()),
-            "--bus-prefix" => a.bus_prefix = Some(value("--bus-prefix")?),
-            "--urdf" => a.urdf = Some(value("--urdf")?.into()),
-            "--no-tf" => a.tf = false,
-            "--tf-hz" => a.tf_hz = int("--tf-hz", value("--tf-hz")?, 0, 1000)?,
-            "--compression-threads" => {
-                a.compression_threads = int(
-                    "--compression-threads",
-                    value("--compression-threads")?,
-                    0,
-                    8,
-                )? as u32
-            }
-            "--chunk-kib" => a.chunk_kib = int("--chunk-kib", value("--chunk-kib")?, 4, 65536)?,
-            "--flush-ms" => {
-                a.flush =
-                    Duration::from_millis(int("--flush-ms", value("--flush-ms")?, 10, 600_000)?)
-            }
-            "--idle-ms" => {
-                a.idle = Duration::from_millis(int("--idle-ms", value("--idle-ms")?, 1, 1000)?)
-            }
-            "--duration-s" => {
-                let v = value("--duration-s")?;
-                let s: f64 = v
-                    .parse()
-                    .ok()
-                    .filter(|s: &f64| s.is_finite() && *s > 0.0)
-                    .ok_or_else(|| format!("--duration-s {v:?}: expected a positive number"))?;
-                a.duration = Some(Duration::from_secs_f64(s));
-            }
-            "--rt-priority" => {
-                a.rt_priority = Some(int("--rt-priority", value("--rt-priority")?, 1, 99)? as i32)
-            }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(None);
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)")),
-        }
-    }
-    Ok(Some(a))
+/// A positive number of seconds.
+fn positive_seconds(v: &str) -> Result<Duration, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|s| s.is_finite() && *s > 0.0)
+        .map(Duration::from_secs_f64)
+        .ok_or_else(|| "expected a positive number".into())
 }
 
 /// Every contract subscriber.
@@ -279,7 +245,7 @@ fn run(a: Args) -> Result<(), String> {
         .clone()
         .unwrap_or_else(|| artemis_model::default_models_dir().join("artemis.urdf"));
     let mut urdf_text = None;
-    let tf = if a.tf {
+    let tf = if !a.no_tf {
         let text = std::fs::read_to_string(&urdf_path)
             .map_err(|e| format!("URDF {}: {e} (or pass --no-tf)", urdf_path.display()))?;
         let model = artemis_model::Model::from_urdf_file(&urdf_path)
@@ -303,7 +269,7 @@ fn run(a: Args) -> Result<(), String> {
     );
     meta.insert(
         "urdf".into(),
-        if a.tf {
+        if !a.no_tf {
             urdf_path.display().to_string()
         } else {
             "none".into()
@@ -344,7 +310,7 @@ fn run(a: Args) -> Result<(), String> {
 
     let start = Instant::now();
     let (tx, rx) = sync_channel::<Sample>(QUEUE);
-    let flush = a.flush;
+    let flush = Duration::from_millis(a.flush_ms);
     let writer = std::thread::Builder::new()
         .name("mcap-writer".into())
         .spawn(move || writer_loop(w, rx, flush, start))
@@ -359,18 +325,18 @@ fn run(a: Args) -> Result<(), String> {
     }
     let mut errs = ReceiveErrors::default();
     while !bus.termination_requested() {
-        if let Err(e) = wake.wait_timeout(a.idle) {
+        if let Err(e) = wake.wait_timeout(Duration::from_millis(a.idle_ms)) {
             if bus.termination_requested() {
                 break;
             }
             // A broken listener must not turn into a busy loop.
             eprintln!("artemis-logger: {e}");
-            std::thread::sleep(a.idle);
+            std::thread::sleep(Duration::from_millis(a.idle_ms));
         }
         if drain_all(&mut subs, &tx, &mut errs).is_err() {
             break;
         }
-        if a.duration.is_some_and(|d| start.elapsed() >= d) {
+        if a.duration_s.is_some_and(|d| start.elapsed() >= d) {
             break;
         }
     }
@@ -406,15 +372,7 @@ fn run(a: Args) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    let args = match parse_args() {
-        Ok(Some(a)) => a,
-        Ok(None) => return ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("artemis-logger: {e}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args) {
+    match run(clap::Parser::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("artemis-logger: {e}");

@@ -25,56 +25,31 @@ use artemis_safety::{
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// The safety interface process: runs the check suite once per joint-state tick and publishes
+/// `SafetyStatus` (its heartbeat) with the latched trip.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-safety", version, args_override_self = true)]
 struct Args {
+    /// Safety configuration (limits, thresholds, staleness).
+    #[arg(long, value_name = "FILE", default_value = "config/safety.toml")]
     config: String,
+    /// URDF for joint limits and self-collision [default: `urdf` of the config].
+    #[arg(long, value_name = "PATH")]
     urdf: Option<String>,
+    /// Lockstep run: merge the `[lockstep]` overrides of the config, wait longer for commands.
+    #[arg(long)]
     lockstep: bool,
-    idle: Duration,
-    command_wait: Option<Duration>,
-    self_collision: bool,
-}
-
-fn parse_args() -> Result<Args, String> {
-    let mut a = Args {
-        config: "config/safety.toml".into(),
-        urdf: None,
-        lockstep: false,
-        idle: Duration::from_millis(1),
-        command_wait: None,
-        self_collision: true,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
-        match arg.as_str() {
-            "--config" => a.config = value("--config")?,
-            "--urdf" => a.urdf = Some(value("--urdf")?),
-            "--lockstep" => a.lockstep = true,
-            // Only for process tests with a stand-in URDF that has no collision links.
-            "--no-self-collision" => a.self_collision = false,
-            "--idle-ms" => {
-                let v = value("--idle-ms")?;
-                let ms: u64 = v
-                    .parse()
-                    .ok()
-                    .filter(|&m| m > 0 && m <= 1000)
-                    .ok_or_else(|| format!("--idle-ms {v:?}: expected an integer in 1..=1000"))?;
-                a.idle = Duration::from_millis(ms);
-            }
-            "--command-wait-us" => {
-                let v = value("--command-wait-us")?;
-                let us: u64 = v.parse().ok().filter(|&u| u <= 100_000).ok_or_else(|| {
-                    format!("--command-wait-us {v:?}: expected an integer in 0..=100000")
-                })?;
-                a.command_wait = Some(Duration::from_micros(us));
-            }
-            "-h" | "--help" => {
-                return Err("usage: artemis-safety [--config PATH] [--urdf PATH] [--lockstep] [--idle-ms N] [--command-wait-us N] [--no-self-collision]".into());
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)")),
-        }
-    }
-    Ok(a)
+    /// Longest sleep while no joint state arrives, ms (1..=1000).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000), allow_negative_numbers = true)]
+    idle_ms: u64,
+    /// How long to wait for the command of tick k, µs (0..=100000)
+    /// [default: 10000 with --lockstep, else 500].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000), allow_negative_numbers = true)]
+    command_wait_us: Option<u64>,
+    /// No self-collision check (only for process tests with a stand-in URDF without collision
+    /// links).
+    #[arg(long)]
+    no_self_collision: bool,
 }
 
 /// Drains the command queue into the tracker. Returns true if anything arrived.
@@ -110,7 +85,7 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<(), String> {
-    let args = parse_args()?;
+    let args: Args = clap::Parser::parse();
     let config = SafetyConfig::from_file(&args.config, args.lockstep).map_err(|e| e.to_string())?;
     let urdf = args
         .urdf
@@ -118,7 +93,7 @@ fn run() -> Result<(), String> {
         .map(Into::into)
         .unwrap_or(config.urdf.clone());
     let limits = JointLimits::from_urdf_file(&urdf).map_err(|e| e.to_string())?;
-    let (mut suite, link_names, pair_count) = if args.self_collision {
+    let (mut suite, link_names, pair_count) = if !args.no_self_collision {
         // The shapes are generated next to the URDF (models/): a relative path that does not
         // resolve from the working directory is looked up beside the URDF in use.
         let mut shapes = config.collision.shapes.clone();
@@ -160,11 +135,14 @@ fn run() -> Result<(), String> {
     let mut status_pub = bus.publisher::<SafetyStatus>().map_err(|x| e(&x))?;
     let wakeup = bus.wakeup::<JointState>().map_err(|x| e(&x))?;
     let cmd_wakeup = bus.wakeup::<JointCommand>().map_err(|x| e(&x))?;
-    let command_wait = args.command_wait.unwrap_or(if args.lockstep {
-        Duration::from_millis(10)
-    } else {
-        Duration::from_micros(500)
-    });
+    let command_wait =
+        args.command_wait_us
+            .map(Duration::from_micros)
+            .unwrap_or(if args.lockstep {
+                Duration::from_millis(10)
+            } else {
+                Duration::from_micros(500)
+            });
     const MAX_CONSECUTIVE_MISSES: u32 = 3;
     let mut misses = 0u32;
     let mut last_source: Option<u64> = None;
@@ -194,7 +172,7 @@ fn run() -> Result<(), String> {
         // Sleep until the next joint state, or `idle` without one.
         // Any signal (SIGCONT after a SIGSTOP, SIGCHLD, …) interrupts the wait; only SIGINT or
         // SIGTERM end the loop. A safety process that dies of a stray signal is a hazard.
-        let woke = wakeup.wait_timeout(args.idle);
+        let woke = wakeup.wait_timeout(Duration::from_millis(args.idle_ms));
         if bus.termination_requested() {
             break;
         }
@@ -205,7 +183,7 @@ fn run() -> Result<(), String> {
             if wait_errors <= 10 {
                 eprintln!("artemis-safety: {e}");
             }
-            std::thread::sleep(args.idle);
+            std::thread::sleep(Duration::from_millis(args.idle_ms));
         }
         // One suite tick per joint state; one more (freshness, heartbeat) if none arrived.
         let mut ticked = false;
