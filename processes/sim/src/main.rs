@@ -10,7 +10,8 @@
 //! a value with a `/` or ending in `.toml` is a file path. `flat` (the default) is the model's
 //! floor alone and needs no file.
 //! The iceoryx2 prefix is `--bus-prefix`, else `$ARTEMIS_IOX_PREFIX`, else `artemis_`.
-//! Exit codes: 0 stopped (signal or --max-ticks), 1 bad arguments/config/model, 2 bus failure.
+//! Exit codes: 0 stopped (signal or --max-ticks), 1 bad config/scene/model, 2 usage error (bad
+//! or unknown option, clap's message naming it) or bus failure (e.g. a peer's layout mismatch).
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,97 +19,98 @@ use artemis_bus::{Bus, BusConfig};
 use artemis_msgs::AppliedMode;
 use artemis_sim::{ErrorByteFault, MujocoSim, Scene, SimConfig, SimMode, SimRunner};
 
-const USAGE: &str = "usage: artemis-sim [--config FILE] [--model FILE] [--scene NAME_OR_FILE] \
-[--lockstep | --realtime] \
-[--wait-ms MS] [--max-ticks N] [--bus-prefix P] [--status-every N] [--no-safety] \
-[--fault-error-byte JOINT:TICK:BYTE] [--rt-priority N]";
-
+/// The simulation interface process: MuJoCo at 1 kHz, publishes joint states, IMU samples and
+/// ground truth, applies joint commands (lockstep: waits for each tick's command). Options
+/// override `config/sim.toml`.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-sim", version, args_override_self = true)]
 struct Args {
+    /// Simulation configuration [default: config/sim.toml if present, else built-in defaults].
+    #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// MuJoCo model (MJCF) [default: `model` of the config].
+    #[arg(long, value_name = "FILE")]
     model: Option<String>,
+    /// Terrain: a name (scenes/NAME.toml beside the config) or a scene file; `flat` = the
+    /// model's floor [default: `scene` of the config].
+    #[arg(long, value_name = "NAME_OR_FILE")]
     scene: Option<String>,
-    mode: Option<SimMode>,
+    /// Lockstep: wait for the command of every tick (deterministic).
+    #[arg(long, overrides_with = "realtime")]
+    lockstep: bool,
+    /// Real time: one tick per millisecond of wall time.
+    #[arg(long, overrides_with = "lockstep")]
+    realtime: bool,
+    /// Lockstep: how long to wait for a tick's command, ms (0 < MS <= 10000)
+    /// [default: `lockstep.wait_ms` of the config].
+    #[arg(long, value_name = "MS", value_parser = wait_ms, allow_negative_numbers = true)]
     wait_ms: Option<f64>,
+    /// Stop after N ticks (0 = run until a signal) [default: `max_ticks` of the config].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     max_ticks: Option<u64>,
+    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
+    #[arg(long, value_name = "P")]
     bus_prefix: Option<String>,
+    /// Print a status line every N ticks (0 = never).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1000,
+        allow_negative_numbers = true
+    )]
     status_every: u64,
+    /// Do not require a safety status to apply commands (`defence.require_safety = false`).
+    #[arg(long)]
     no_safety: bool,
-    fault: Option<ErrorByteFault>,
+    /// Test fault: from tick TICK, report BYTE (decimal or 0x hex) as JOINT's (name or index)
+    /// error byte.
+    #[arg(long, value_name = "JOINT:TICK:BYTE", value_parser = parse_fault)]
+    fault_error_byte: Option<ErrorByteFault>,
+    /// SCHED_FIFO priority of the sim thread (1..=99) [default: normal scheduling].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
     rt_priority: Option<i32>,
 }
 
-fn parse_args() -> Result<Args, String> {
-    let mut a = Args {
-        config: None,
-        model: None,
-        scene: None,
-        mode: None,
-        wait_ms: None,
-        max_ticks: None,
-        bus_prefix: None,
-        status_every: 1000,
-        no_safety: false,
-        fault: None,
-        rt_priority: None,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
-        match arg.as_str() {
-            "--config" => a.config = Some(value("--config")?.into()),
-            "--model" => a.model = Some(value("--model")?),
-            "--scene" => a.scene = Some(value("--scene")?),
-            "--lockstep" => a.mode = Some(SimMode::Lockstep),
-            "--realtime" => a.mode = Some(SimMode::RealTime),
-            "--wait-ms" => a.wait_ms = Some(number(&value("--wait-ms")?, "--wait-ms")?),
-            "--max-ticks" => a.max_ticks = Some(number(&value("--max-ticks")?, "--max-ticks")?),
-            "--bus-prefix" => a.bus_prefix = Some(value("--bus-prefix")?),
-            "--status-every" => {
-                a.status_every = number(&value("--status-every")?, "--status-every")?
-            }
-            "--no-safety" => a.no_safety = true,
-            "--fault-error-byte" => a.fault = Some(parse_fault(&value("--fault-error-byte")?)?),
-            "--rt-priority" => {
-                let p: i32 = number(&value("--rt-priority")?, "--rt-priority")?;
-                if !(1..=99).contains(&p) {
-                    return Err(format!("--rt-priority {p}: must be in 1..=99"));
-                }
-                a.rt_priority = Some(p);
-            }
-            "-h" | "--help" => return Err(USAGE.into()),
-            other => return Err(format!("unknown argument {other:?}\n{USAGE}")),
+impl Args {
+    /// `--lockstep` or `--realtime`, whichever came last.
+    fn mode(&self) -> Option<SimMode> {
+        if self.lockstep {
+            Some(SimMode::Lockstep)
+        } else if self.realtime {
+            Some(SimMode::RealTime)
+        } else {
+            None
         }
     }
-    Ok(a)
 }
 
-fn number<T: std::str::FromStr>(s: &str, name: &str) -> Result<T, String> {
+/// A lockstep wait in (0, 10000] ms (what the config accepts for `lockstep.wait_ms`).
+fn wait_ms(s: &str) -> Result<f64, String> {
     s.parse()
-        .map_err(|_| format!("{name}: not a valid number: {s:?}"))
+        .ok()
+        .filter(|w: &f64| w.is_finite() && *w > 0.0 && *w <= 10_000.0)
+        .ok_or_else(|| "must be a number of ms in (0, 10000]".into())
 }
 
 /// `JOINT:TICK:BYTE`, JOINT by name or index.
 fn parse_fault(s: &str) -> Result<ErrorByteFault, String> {
     let parts: Vec<&str> = s.split(':').collect();
     let [joint, tick, byte] = parts.as_slice() else {
-        return Err(format!(
-            "--fault-error-byte: expected JOINT:TICK:BYTE, got {s:?}"
-        ));
+        return Err("expected JOINT:TICK:BYTE".into());
     };
     let joint = artemis_joints::joint_index(joint)
         .or_else(|| joint.parse().ok().filter(|i| *i < artemis_joints::N_JOINTS))
-        .ok_or_else(|| format!("--fault-error-byte: unknown joint {joint:?}"))?;
+        .ok_or_else(|| format!("unknown joint {joint:?}"))?;
     let byte = if let Some(hex) = byte.strip_prefix("0x") {
         u8::from_str_radix(hex, 16).ok()
     } else {
         byte.parse().ok()
     }
-    .ok_or_else(|| format!("--fault-error-byte: not a byte: {byte:?}"))?;
-    Ok(ErrorByteFault {
-        joint,
-        tick: number(tick, "--fault-error-byte tick")?,
-        byte,
-    })
+    .ok_or_else(|| format!("not a byte: {byte:?}"))?;
+    let tick = tick
+        .parse()
+        .map_err(|_| format!("not a tick number: {tick:?}"))?;
+    Ok(ErrorByteFault { joint, tick, byte })
 }
 
 /// The configuration and the folder scene names resolve in (`scenes/` beside the file).
@@ -130,7 +132,7 @@ fn load_config(a: &Args) -> Result<(SimConfig, PathBuf), String> {
     if let Some(s) = &a.scene {
         cfg.scene = s.clone();
     }
-    if let Some(m) = a.mode {
+    if let Some(m) = a.mode() {
         cfg.mode = m;
     }
     if let Some(w) = a.wait_ms {
@@ -147,13 +149,7 @@ fn load_config(a: &Args) -> Result<(SimConfig, PathBuf), String> {
 }
 
 fn main() -> ExitCode {
-    let args = match parse_args() {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("artemis-sim: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let args: Args = clap::Parser::parse();
     let (cfg, scenes_dir) = match load_config(&args) {
         Ok(c) => c,
         Err(e) => {
@@ -208,7 +204,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    runner.set_error_byte_fault(args.fault);
+    runner.set_error_byte_fault(args.fault_error_byte);
     if let Some(p) = args.rt_priority {
         // Not fatal: the sim still runs, with overruns counted.
         match artemis_bus::set_realtime_priority(p) {

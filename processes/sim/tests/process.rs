@@ -107,6 +107,11 @@ fn bad_arguments_are_clear_errors() {
         .args(["--fault-error-byte", "left_knee:10:1"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown joint \"left_knee\""));
+    // A usage error (clap): exit 2, naming the option (was 1 before the move to clap).
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--fault-error-byte") && err.contains("unknown joint \"left_knee\""),
+        "{err}"
+    );
 }
