@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 pub mod bus;
+pub mod cli;
 pub mod daemon;
 pub mod link;
 pub mod policy;

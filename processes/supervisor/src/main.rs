@@ -1,132 +1,65 @@
 //! `artemis`: start, watch, kill, restart and stop the ARTEMIS process set.
 
 use artemis_operator::default_run_dir;
+use artemis_supervisor::cli::{Cli, Command};
 use artemis_supervisor::client::{format_command_report, format_status, request};
 use artemis_supervisor::daemon::{Daemon, DaemonOptions};
 use artemis_supervisor::link::{Link, NoLink};
 use artemis_supervisor::profile::Profile;
 use artemis_supervisor::protocol::{CommandOutcome, Request, Setpoint};
-use artemis_supervisor::setpoint::{COMMAND_USAGE, CommandLine, parse_command_args};
+use clap::{CommandFactory, Parser};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-const USAGE: &str = "\
-usage: artemis [--run-dir DIR] [--config-dir DIR] COMMAND
-commands:
-  up [--profile NAME|PATH] [--lockstep] [--scene NAME|FILE] [--quiet]
-                         start the profile's processes (default profile: sim) and supervise
-                         them until Ctrl-C or `artemis down`; --scene picks the sim's terrain
-                         (config/scenes/NAME.toml, default flat)
-  status [--json]        each process's pid and state, the safety state and the last trip
-  kill PROCESS [--signal KILL|TERM|INT|HUP|STOP|CONT]
-                         signal a process (default KILL); killed processes are not restarted
-  restart PROCESS        stop and start one process, leaving the others running
-  rearm [--mode stand|passive|none]
-                         operator re-arm: clears a latched HALT_DAMPING if its cause is gone,
-                         and requests a controller mode (default stand)
-  command [--mode passive|stand|balance|walk|run] [--vx M/S] [--vy M/S] [--yaw-rate RAD/S]
-          [--height M] [--roll RAD] [--pitch RAD] [--yaw RAD] [--lift-off FRACTION] [--json]
-                         set operator set-point fields and the requested mode (published at
-                         10 Hz); prints what the controller has in force (`command --help`)
-  down                   stop every process (reverse start order) and the supervisor
-environment: ARTEMIS_RUN_DIR (default $XDG_RUNTIME_DIR/artemis or /tmp/artemis-$USER)";
-
-fn usage_error(msg: &str) -> ExitCode {
-    eprintln!("artemis: {msg}\n{USAGE}");
-    ExitCode::from(2)
+/// A usage error found after parsing (clap's format, exit 2).
+fn usage_error(subcommand: &str, kind: clap::error::ErrorKind, msg: String) -> ! {
+    let mut cmd = Cli::command();
+    cmd.build();
+    match cmd.find_subcommand_mut(subcommand) {
+        Some(sub) => sub.error(kind, msg).exit(),
+        None => cmd.error(kind, msg).exit(),
+    }
 }
 
 fn main() -> ExitCode {
-    let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut run_dir = default_run_dir();
-    let mut config_dir = PathBuf::from("config");
-    // Global options before the command.
-    while let Some(a) = args.first().cloned() {
-        match a.as_str() {
-            "--run-dir" | "--config-dir" => {
-                if args.len() < 2 {
-                    return usage_error(&format!("{a} needs a value"));
-                }
-                let v = PathBuf::from(args.remove(1));
-                args.remove(0);
-                if a == "--run-dir" {
-                    run_dir = v;
-                } else {
-                    config_dir = v;
-                }
-            }
-            "-h" | "--help" | "help" => {
-                println!("{USAGE}");
-                return ExitCode::SUCCESS;
-            }
-            _ => break,
-        }
-    }
-    if args.is_empty() {
-        return usage_error("missing command");
-    }
-    let cmd = args.remove(0);
-    if cmd == "command" {
-        return match parse_command_args(&args) {
-            Ok(CommandLine::Help) => {
-                println!("{COMMAND_USAGE}");
-                ExitCode::SUCCESS
-            }
-            Ok(CommandLine::Send { setpoint, json }) => command(&run_dir, setpoint, json),
-            Err(e) => {
-                eprintln!("artemis: {e}\n{COMMAND_USAGE}");
-                ExitCode::from(2)
-            }
-        };
-    }
-    let mut flags = Flags::new(args);
-    let req = match cmd.as_str() {
-        "up" => {
-            let profile = flags.value("--profile").unwrap_or_else(|| "sim".into());
-            let lockstep = flags.switch("--lockstep");
-            let quiet = flags.switch("--quiet");
-            let scene = flags.value("--scene");
-            if let Some(e) = flags.leftover() {
-                return usage_error(&e);
-            }
-            let scene = match scene.map(|s| resolve_scene(&s, &config_dir)).transpose() {
-                Ok(s) => s,
-                Err(e) => return usage_error(&e),
-            };
+    let cli = Cli::parse();
+    let run_dir = cli.run_dir.unwrap_or_else(default_run_dir);
+    let config_dir = cli.config_dir;
+    let (req, json) = match cli.command {
+        Command::Up {
+            profile,
+            lockstep,
+            scene,
+            quiet,
+        } => {
+            let scene = scene.map(|s| {
+                resolve_scene(&s, &config_dir).unwrap_or_else(|e| {
+                    usage_error("up", clap::error::ErrorKind::ValueValidation, e)
+                })
+            });
             return up(&profile, lockstep, scene, quiet, run_dir, &config_dir);
         }
-        "status" => Request::Status,
-        "down" => Request::Down,
-        "rearm" => Request::Rearm {
-            mode: flags.value("--mode").unwrap_or_else(|| "stand".into()),
-        },
-        "kill" | "restart" => {
-            let Some(process) = flags.positional() else {
-                return usage_error(&format!("{cmd} needs a PROCESS name"));
+        Command::Command(c) => {
+            let Some(setpoint) = c.setpoint() else {
+                usage_error(
+                    "command",
+                    clap::error::ErrorKind::MissingRequiredArgument,
+                    "nothing to command (give --mode and/or set-point options)".into(),
+                )
             };
-            if cmd == "kill" {
-                Request::Kill {
-                    process,
-                    signal: flags.value("--signal").unwrap_or_else(|| "KILL".into()),
-                }
-            } else {
-                Request::Restart { process }
-            }
+            return command(&run_dir, setpoint, c.json);
         }
-        other => return usage_error(&format!("unknown command {other:?}")),
+        Command::Status { json } => (Request::Status, json),
+        Command::Down { json } => (Request::Down, json),
+        Command::Rearm { mode, json } => (Request::Rearm { mode }, json),
+        Command::Kill {
+            process,
+            signal,
+            json,
+        } => (Request::Kill { process, signal }, json),
+        Command::Restart { process, json } => (Request::Restart { process }, json),
     };
-    let json = flags.switch("--json");
-    if let Some(e) = flags.leftover() {
-        return usage_error(&e);
-    }
-    if let Request::Rearm { mode } = &req
-        && !["stand", "passive", "none"].contains(&mode.as_str())
-    {
-        return usage_error(&format!(
-            "--mode {mode:?} is not one of stand, passive, none"
-        ));
-    }
     let timeout = match req {
         Request::Down | Request::Restart { .. } => Duration::from_secs(120),
         _ => Duration::from_secs(30),
@@ -259,42 +192,5 @@ fn up(
             eprintln!("artemis: {e}");
             ExitCode::FAILURE
         }
-    }
-}
-
-/// Minimal flag parser: `--name value`, `--switch`, and positionals, in any order.
-struct Flags(Vec<String>);
-
-impl Flags {
-    fn new(a: Vec<String>) -> Self {
-        Flags(a)
-    }
-    fn switch(&mut self, name: &str) -> bool {
-        let n = self.0.len();
-        self.0.retain(|a| a != name);
-        self.0.len() != n
-    }
-    fn value(&mut self, name: &str) -> Option<String> {
-        let i = self.0.iter().position(|a| a == name)?;
-        if i + 1 >= self.0.len() {
-            self.0.remove(i);
-            self.0.push(format!("{name} needs a value"));
-            return None;
-        }
-        self.0.remove(i);
-        Some(self.0.remove(i))
-    }
-    fn positional(&mut self) -> Option<String> {
-        let i = self.0.iter().position(|a| !a.starts_with("--"))?;
-        Some(self.0.remove(i))
-    }
-    fn leftover(&self) -> Option<String> {
-        self.0.first().map(|a| {
-            if a.ends_with("needs a value") {
-                a.clone()
-            } else {
-                format!("unexpected argument {a:?}")
-            }
-        })
     }
 }

@@ -356,18 +356,21 @@ fn bad_command_lines_exit_2_naming_the_option_and_help_exits_0() {
             .output()
             .unwrap()
     };
+    // clap's messages (the command line moved to clap): the option and what is wrong.
     for (args, needle) in [
-        (&["--vx", "fast"][..], "--vx: \"fast\" is not a number"),
+        (&["--vx", "fast"][..], "'--vx <M/S>': not a number"),
+        (&["--pitch", "nan"], "'--pitch <RAD>': not a finite number"),
+        (&["--height", "-inf"], "'--height <M>': not a finite number"),
+        (&["--vx", "--json"], "'--vx <M/S>': not a number"),
         (
-            &["--pitch", "nan"],
-            "--pitch: \"nan\" is not a finite number",
+            &["--mode", "jump"],
+            "'--mode <MODE>': unknown mode \"jump\"",
         ),
+        (&["--mode", "stand", "--roll"], "'--roll <RAD>'"),
         (
-            &["--height", "-inf"],
-            "--height: \"-inf\" is not a finite number",
+            &["--vx", "1", "--vx", "2"],
+            "'--vx <M/S>' cannot be used multiple times",
         ),
-        (&["--mode", "jump"], "--mode: unknown mode \"jump\""),
-        (&["--mode", "stand", "--roll"], "--roll needs a value"),
         (&[], "nothing to command"),
     ] {
         let o = cli(args);
@@ -380,7 +383,22 @@ fn bad_command_lines_exit_2_naming_the_option_and_help_exits_0() {
     }
     let o = cli(&["--help"]);
     assert_eq!(o.status.code(), Some(0));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("--lift-off FRACTION"));
+    let help = String::from_utf8_lossy(&o.stdout);
+    for option in [
+        "--mode",
+        "--vx",
+        "--vy",
+        "--yaw-rate",
+        "--height",
+        "--roll",
+        "--pitch",
+        "--yaw",
+        "--lift-off <FRACTION>",
+        "--json",
+        "exit codes",
+    ] {
+        assert!(help.contains(option), "{option}: {help}");
+    }
     // A good command line without a daemon: operational error, not a usage error.
     let o = cli(&["--mode", "stand"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));

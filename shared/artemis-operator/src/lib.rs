@@ -4,8 +4,9 @@
 //!
 //! - [`protocol`]: one JSON request line, one JSON response line, over a Unix socket.
 //! - [`client`]: sending a request, and the human-readable forms of the answers.
-//! - [`setpoint`]: the operator set-point: `artemis command` parsing, the set-point the daemon
-//!   publishes at 10 Hz, and the check of a controller status against a command.
+//! - [`setpoint`]: the operator set-point: mode names, the set-point the daemon publishes at
+//!   10 Hz, and the check of a controller status against a command. (The `artemis command`
+//!   command line itself is clap's, in `artemis_supervisor::cli`.)
 #![deny(missing_docs)]
 
 use std::path::{Path, PathBuf};

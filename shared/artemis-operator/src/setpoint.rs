@@ -1,5 +1,5 @@
-//! The operator set-point: `artemis command` parsing, the set-point the daemon holds and
-//! publishes at 10 Hz, and the check of a controller status against a command.
+//! The operator set-point: mode names, the set-point the daemon holds and publishes at 10 Hz,
+//! and the check of a controller status against a command.
 //!
 //! The daemon publishes the union of every field ever set (`fields` = all of them) and the
 //! operator's latest requested mode as a level in every sample; the controller edge-detects mode
@@ -11,18 +11,6 @@ use crate::protocol::{
 };
 use artemis_msgs::{ControllerStatus, FsmState, ModeRequest, OperatorCommand, SetpointField};
 
-/// The options of `artemis command`: (option, field). `--mode` is handled apart.
-pub const OPTIONS: [(&str, SetpointField); 8] = [
-    ("--vx", SetpointField::Vx),
-    ("--vy", SetpointField::Vy),
-    ("--yaw-rate", SetpointField::YawRate),
-    ("--height", SetpointField::ComHeight),
-    ("--roll", SetpointField::Roll),
-    ("--pitch", SetpointField::Pitch),
-    ("--yaw", SetpointField::Yaw),
-    ("--lift-off", SetpointField::LiftOff),
-];
-
 /// Modes `artemis command --mode` accepts.
 pub const MODES: [ModeRequest; 5] = [
     ModeRequest::Passive,
@@ -31,34 +19,6 @@ pub const MODES: [ModeRequest; 5] = [
     ModeRequest::Walk,
     ModeRequest::Run,
 ];
-
-/// Usage of `artemis command`.
-pub const COMMAND_USAGE: &str = "\
-usage: artemis command [--mode passive|stand|balance|walk|run] [--vx M/S] [--vy M/S]
-                       [--yaw-rate RAD/S] [--height M] [--roll RAD] [--pitch RAD] [--yaw RAD]
-                       [--lift-off FRACTION] [--json]
-Sets the given fields of the operator set-point (options in any order; the others keep their
-value) and the requested mode; the supervisor publishes the whole set-point at 10 Hz. Waits up
-to 1.5 s for the controller to report it in force and prints what is in force, what the
-controller clamped (requested vs applied) and a refused mode.
-  --height is the CoM height above the ground (com_height); --yaw is relative to the heading
-  held when the behaviour started; --lift-off is the lift-off percentage (Eq. 3.6).
-exit codes: 0 accepted (also when clamped), 1 no controller answered or it did not take the
-command up in time, 2 usage error, 3 the controller refused the mode";
-
-/// What `artemis command ARGS` asks for.
-#[derive(Debug, Clone, PartialEq)]
-pub enum CommandLine {
-    /// `--help`.
-    Help,
-    /// Send this set-point.
-    Send {
-        /// Fields and mode given.
-        setpoint: Setpoint,
-        /// Print the report as JSON.
-        json: bool,
-    },
-}
 
 /// The lower-case CLI name of a mode.
 pub fn mode_cli_name(m: ModeRequest) -> String {
@@ -76,18 +36,6 @@ pub fn parse_mode(s: &str) -> Result<ModeRequest, String> {
                 MODES.map(mode_cli_name).join(", ")
             )
         })
-}
-
-/// Parses a finite number given to `option`.
-pub fn parse_value(option: &str, s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("{option}: {s:?} is not a number"))?;
-    if !v.is_finite() {
-        return Err(format!("{option}: {s:?} is not a finite number"));
-    }
-    Ok(v)
 }
 
 /// Field `f` of a [`Setpoint`].
@@ -117,47 +65,6 @@ pub fn put(s: &mut Setpoint, f: SetpointField, v: Option<f64>) {
         SetpointField::LiftOff => &mut s.lift_off_percentage,
     };
     *slot = v;
-}
-
-/// Parses the arguments after `artemis command`, in any order.
-pub fn parse_command_args(args: &[String]) -> Result<CommandLine, String> {
-    let mut sp = Setpoint::default();
-    let mut json = false;
-    let mut seen: Vec<&str> = Vec::new();
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let a = a.as_str();
-        match a {
-            "-h" | "--help" => return Ok(CommandLine::Help),
-            "--json" => {
-                json = true;
-                continue;
-            }
-            _ => {}
-        }
-        let field = OPTIONS.iter().find(|(o, _)| *o == a).map(|(_, f)| *f);
-        if field.is_none() && a != "--mode" {
-            return Err(format!(
-                "command: unexpected argument {a:?} (options: --mode, {})",
-                OPTIONS.map(|(o, _)| o).join(", ")
-            ));
-        }
-        if seen.contains(&a) {
-            return Err(format!("{a} given twice"));
-        }
-        seen.push(a);
-        let Some(v) = it.next() else {
-            return Err(format!("{a} needs a value"));
-        };
-        match field {
-            None => sp.mode = Some(mode_cli_name(parse_mode(v)?)),
-            Some(f) => put(&mut sp, f, Some(parse_value(a, v)?)),
-        }
-    }
-    if seen.is_empty() {
-        return Err("command: nothing to command (give --mode and/or set-point options)".into());
-    }
-    Ok(CommandLine::Send { setpoint: sp, json })
 }
 
 /// Checks a set-point received over the control socket (which anyone can write to).
@@ -386,90 +293,30 @@ pub const SETTLE_TICKS: u64 = 4;
 mod tests {
     use super::*;
 
-    fn args(s: &str) -> Vec<String> {
-        s.split_whitespace().map(str::to_string).collect()
-    }
-
+    /// `--mode M --vx V ...` as a set-point (the CLI itself is `artemis_supervisor::cli`).
     fn parse(s: &str) -> Result<Setpoint, String> {
-        match parse_command_args(&args(s))? {
-            CommandLine::Send { setpoint, .. } => Ok(setpoint),
-            CommandLine::Help => panic!("help"),
+        let mut sp = Setpoint::default();
+        let words: Vec<&str> = s.split_whitespace().collect();
+        for w in words.chunks(2) {
+            let v = w[1];
+            let field = match w[0] {
+                "--mode" => {
+                    sp.mode = Some(mode_cli_name(parse_mode(v)?));
+                    continue;
+                }
+                "--vx" => SetpointField::Vx,
+                "--vy" => SetpointField::Vy,
+                "--yaw-rate" => SetpointField::YawRate,
+                "--height" => SetpointField::ComHeight,
+                "--roll" => SetpointField::Roll,
+                "--pitch" => SetpointField::Pitch,
+                "--yaw" => SetpointField::Yaw,
+                "--lift-off" => SetpointField::LiftOff,
+                o => return Err(format!("{o}?")),
+            };
+            put(&mut sp, field, Some(v.parse().map_err(|_| v.to_string())?));
         }
-    }
-
-    #[test]
-    fn parses_every_option_in_any_order() {
-        let a = parse("--mode balance --height 0.85 --roll 0 --pitch 0.1 --yaw 0").unwrap();
-        let b = parse("--yaw 0 --pitch 0.1 --height 0.85 --roll 0 --mode Balance").unwrap();
-        assert_eq!(a, b);
-        assert_eq!(a.mode.as_deref(), Some("balance"));
-        assert_eq!(
-            (a.com_height, a.roll, a.pitch, a.yaw),
-            (Some(0.85), Some(0.0), Some(0.1), Some(0.0))
-        );
-        assert_eq!(
-            (a.vx, a.vy, a.yaw_rate, a.lift_off_percentage),
-            (None, None, None, None)
-        );
-        let c = parse("--vx -0.3 --vy 1e-1 --yaw-rate -.5 --lift-off 0.6 --json").unwrap();
-        assert_eq!(
-            (c.vx, c.vy, c.yaw_rate, c.lift_off_percentage, c.mode),
-            (Some(-0.3), Some(0.1), Some(-0.5), Some(0.6), None)
-        );
-        assert!(matches!(
-            parse_command_args(&args("--vx 1 --json")),
-            Ok(CommandLine::Send { json: true, .. })
-        ));
-        assert_eq!(
-            parse("--mode stand").unwrap().mode.as_deref(),
-            Some("stand")
-        );
-        for m in ["passive", "stand", "balance", "walk", "run"] {
-            assert_eq!(
-                parse(&format!("--mode {m}")).unwrap().mode.as_deref(),
-                Some(m)
-            );
-        }
-        assert_eq!(
-            parse_command_args(&args("--vx 1 --help")),
-            Ok(CommandLine::Help)
-        );
-    }
-
-    #[test]
-    fn bad_values_and_unknown_modes_are_refused_naming_the_option() {
-        let err = |s: &str| parse(s).unwrap_err();
-        assert_eq!(err("--vx fast"), "--vx: \"fast\" is not a number");
-        assert_eq!(
-            err("--pitch NaN"),
-            "--pitch: \"NaN\" is not a finite number"
-        );
-        assert_eq!(
-            err("--height inf"),
-            "--height: \"inf\" is not a finite number"
-        );
-        assert_eq!(
-            err("--yaw -infinity"),
-            "--yaw: \"-infinity\" is not a finite number"
-        );
-        assert_eq!(
-            err("--lift-off 0.5.1"),
-            "--lift-off: \"0.5.1\" is not a number"
-        );
-        // A missing value is not silently taken from the next option.
-        assert_eq!(err("--vx --vy 1"), "--vx: \"--vy\" is not a number");
-        assert_eq!(err("--mode balance --roll"), "--roll needs a value");
-        let e = err("--mode jump");
-        assert!(
-            e.starts_with("--mode: unknown mode \"jump\"")
-                && e.contains("passive, stand, balance, walk, run"),
-            "{e}"
-        );
-        assert!(err("--mode none").starts_with("--mode: unknown mode"));
-        assert_eq!(err("--vx 1 --vx 2"), "--vx given twice");
-        assert!(err("--speed 1").starts_with("command: unexpected argument \"--speed\""));
-        assert!(err("").contains("nothing to command"));
-        assert!(err("--json").contains("nothing to command"));
+        Ok(sp)
     }
 
     #[test]
