@@ -1,4 +1,4 @@
-//! Command-line options of the emulator binary (parsed here so they can be tested).
+//! Command-line options of the emulator binary (clap; parsed here so they can be tested).
 
 use crate::{Device, Faults, Kind, Rule};
 
@@ -17,37 +17,89 @@ pub struct Options {
     pub mode: u32,
 }
 
-/// Usage text.
-pub const USAGE: &str = "\
-bear-emulator: a BEAR RS-485 chain on a pseudo-terminal (prints the slave path)
+/// A BEAR RS-485 chain on a pseudo-terminal: prints the slave path on stdout and runs until
+/// killed. A fault RULE is `probability[:id,id,...]`, e.g. `0.1` (every ID) or `1:3,4`.
+#[derive(clap::Parser, Debug, Clone, PartialEq)]
+#[command(name = "bear-emulator", version, args_override_self = true)]
+pub struct Args {
+    /// Actuator IDs, comma-separated [default: 1..=10].
+    #[arg(long, value_name = "ID,...", value_parser = ids)]
+    pub ids: Option<Ids>,
+    /// Contact-sensor IDs, comma-separated (toe/heel force in the position/velocity registers)
+    /// [default: none].
+    #[arg(long, value_name = "ID,...", value_parser = ids, default_value = "", hide_default_value = true)]
+    pub sensors: Ids,
+    /// Initial mode register of every actuator (0..=3).
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=3), allow_negative_numbers = true)]
+    pub mode: u32,
+    /// Also create a symlink PATH -> slave device.
+    #[arg(long, value_name = "PATH")]
+    pub link: Option<String>,
+    /// Fault PRNG seed.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
+    pub seed: u64,
+    /// Fault: IDs that never answer, comma-separated [default: none].
+    #[arg(long, value_name = "ID,...", value_parser = ids, default_value = "", hide_default_value = true, help_heading = "Faults")]
+    pub missing: Ids,
+    /// Fault: dropped replies.
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub drop: Rule,
+    /// Fault: replies with a corrupted checksum.
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub corrupt: Rule,
+    /// Fault: replies with a wrong ID.
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub wrong_id: Rule,
+    /// Fault: late replies (by --delay-us).
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub delay: Rule,
+    /// Fault: how late a --delay reply is, µs.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        help_heading = "Faults",
+        allow_negative_numbers = true
+    )]
+    pub delay_us: u64,
+    /// Fault: replies that pause half-way for --stutter-us (delayed bytes inside a frame).
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub stutter: Rule,
+    /// Fault: the pause inside a --stutter reply, µs.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        help_heading = "Faults",
+        allow_negative_numbers = true
+    )]
+    pub stutter_us: u64,
+    /// Fault: garbage bytes before replies.
+    #[arg(long, value_name = "RULE", value_parser = rule, default_value = "0", help_heading = "Faults")]
+    pub garbage: Rule,
+    /// Fault: OR BITS (e.g. 0x08) into ID's error byte; repeatable.
+    #[arg(long, value_name = "ID:BITS", value_parser = error_bits, help_heading = "Faults")]
+    pub error_bits: Vec<(u8, u8)>,
+}
 
-  --ids 1,2,3            actuator IDs (default 1..=10)
-  --sensors 11,12        contact-sensor IDs (toe/heel force in position/velocity registers)
-  --mode N               initial mode register of every actuator (default 0)
-  --link PATH            also create a symlink PATH -> slave device
-  --seed N               fault PRNG seed (default 1)
- faults (RULE = probability[:id,id,...], e.g. 0.1 or 1:3,4):
-  --missing 3,4          IDs that never answer
-  --drop RULE            dropped replies
-  --corrupt RULE         corrupted checksums
-  --wrong-id RULE        replies with a wrong ID
-  --delay RULE --delay-us N   late replies
-  --stutter RULE --stutter-us N   replies that pause half-way (delayed bytes in a frame)
-  --garbage RULE         garbage bytes before replies
-  --error-bits ID:BITS   OR BITS (e.g. 0x08) into ID's error byte
-";
+/// A comma-separated list of IDs, one option value (an alias, so clap does not take it for a
+/// repeated option).
+pub type Ids = Vec<u8>;
 
-/// Why the arguments are wrong.
+/// Why the options are inconsistent (each value parsed on its own).
 #[derive(Debug, thiserror::Error, PartialEq)]
-#[error("{0}\n\n{USAGE}")]
+#[error("{0}")]
 pub struct CliError(pub String);
 
-fn ids(s: &str, what: &str) -> Result<Vec<u8>, CliError> {
+fn ids(s: &str) -> Result<Vec<u8>, String> {
     s.split(',')
         .filter(|x| !x.is_empty())
-        .map(|x| {
-            parse_u8(x.trim()).ok_or_else(|| CliError(format!("{what}: '{x}' is not an ID 0..253")))
-        })
+        .map(|x| parse_u8(x.trim()).ok_or_else(|| format!("'{x}' is not an ID 0..253")))
         .collect()
 }
 
@@ -60,104 +112,77 @@ fn parse_u8(s: &str) -> Option<u8> {
     (v <= 0xFD).then_some(v)
 }
 
-fn rule(s: &str, what: &str) -> Result<Rule, CliError> {
+fn rule(s: &str) -> Result<Rule, String> {
     let (p, list) = s.split_once(':').unwrap_or((s, ""));
     let probability: f64 = p
         .parse()
         .ok()
         .filter(|p: &f64| (0.0..=1.0).contains(p))
-        .ok_or_else(|| CliError(format!("{what}: probability '{p}' must be in 0..=1")))?;
+        .ok_or_else(|| format!("probability '{p}' must be in 0..=1"))?;
     Ok(Rule {
         probability,
-        ids: ids(list, what)?,
+        ids: ids(list)?,
     })
 }
 
-/// Parse arguments (without the program name).
+fn error_bits(v: &str) -> Result<(u8, u8), String> {
+    let (id, bits) = v.split_once(':').ok_or("expected ID:BITS")?;
+    let id = parse_u8(id).ok_or_else(|| format!("bad ID '{id}'"))?;
+    let bits = bits
+        .strip_prefix("0x")
+        .map(|h| u8::from_str_radix(h, 16))
+        .unwrap_or_else(|| bits.parse())
+        .map_err(|_| format!("bad bits '{bits}'"))?;
+    Ok((id, bits & 0x7F))
+}
+
+impl Args {
+    /// The chain and faults these options describe.
+    pub fn options(&self) -> Result<Options, CliError> {
+        let act: Vec<u8> = self.ids.clone().unwrap_or_else(|| (1..=10).collect());
+        let mut devices = Vec::new();
+        for &id in &act {
+            let mut d = Device::new(id, Kind::Actuator);
+            d.set_cfg(bear::ConfigReg::Mode, bear::RegValue::U32(self.mode));
+            devices.push(d);
+        }
+        for &id in &self.sensors {
+            if act.contains(&id) {
+                return Err(CliError(format!(
+                    "ID {id} is both an actuator (--ids) and a sensor (--sensors)"
+                )));
+            }
+            devices.push(Device::new(id, Kind::ContactSensor));
+        }
+        Ok(Options {
+            devices,
+            faults: Faults {
+                missing: self.missing.clone(),
+                drop_reply: self.drop.clone(),
+                corrupt_checksum: self.corrupt.clone(),
+                wrong_id: self.wrong_id.clone(),
+                delay: self.delay.clone(),
+                delay_us: self.delay_us,
+                stutter: self.stutter.clone(),
+                stutter_us: self.stutter_us,
+                garbage: self.garbage.clone(),
+                error_bits: self.error_bits.clone(),
+            },
+            seed: self.seed,
+            link: self.link.clone(),
+            mode: self.mode,
+        })
+    }
+}
+
+/// Parse arguments (without the program name): clap's message for a bad value, or
+/// [`Args::options`]' for inconsistent ones.
 pub fn parse(args: &[String]) -> Result<Options, CliError> {
-    let mut act: Vec<u8> = (1..=10).collect();
-    let mut sensors = Vec::new();
-    let mut o = Options {
-        devices: vec![],
-        faults: Faults::default(),
-        seed: 1,
-        link: None,
-        mode: 0,
-    };
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        if a == "--help" || a == "-h" {
-            return Err(CliError("help".into()));
-        }
-        let mut val = || {
-            it.next()
-                .cloned()
-                .ok_or_else(|| CliError(format!("{a} needs a value")))
-        };
-        match a.as_str() {
-            "--ids" => act = ids(&val()?, "--ids")?,
-            "--sensors" => sensors = ids(&val()?, "--sensors")?,
-            "--mode" => {
-                o.mode = val()?
-                    .parse()
-                    .ok()
-                    .filter(|m| *m <= 3)
-                    .ok_or_else(|| CliError("--mode must be 0..3".into()))?
-            }
-            "--link" => o.link = Some(val()?),
-            "--seed" => {
-                o.seed = val()?
-                    .parse()
-                    .map_err(|_| CliError("--seed must be an integer".into()))?
-            }
-            "--missing" => o.faults.missing = ids(&val()?, "--missing")?,
-            "--drop" => o.faults.drop_reply = rule(&val()?, "--drop")?,
-            "--corrupt" => o.faults.corrupt_checksum = rule(&val()?, "--corrupt")?,
-            "--wrong-id" => o.faults.wrong_id = rule(&val()?, "--wrong-id")?,
-            "--delay" => o.faults.delay = rule(&val()?, "--delay")?,
-            "--delay-us" => {
-                o.faults.delay_us = val()?
-                    .parse()
-                    .map_err(|_| CliError("--delay-us must be an integer".into()))?
-            }
-            "--garbage" => o.faults.garbage = rule(&val()?, "--garbage")?,
-            "--stutter" => o.faults.stutter = rule(&val()?, "--stutter")?,
-            "--stutter-us" => {
-                o.faults.stutter_us = val()?
-                    .parse()
-                    .map_err(|_| CliError("--stutter-us must be an integer".into()))?
-            }
-            "--error-bits" => {
-                let v = val()?;
-                let (id, bits) = v
-                    .split_once(':')
-                    .ok_or_else(|| CliError("--error-bits takes ID:BITS".into()))?;
-                let id =
-                    parse_u8(id).ok_or_else(|| CliError(format!("--error-bits: bad ID '{id}'")))?;
-                let bits = bits
-                    .strip_prefix("0x")
-                    .map(|h| u8::from_str_radix(h, 16))
-                    .unwrap_or_else(|| bits.parse())
-                    .map_err(|_| CliError(format!("--error-bits: bad bits '{bits}'")))?;
-                o.faults.error_bits.push((id, bits & 0x7F));
-            }
-            other => return Err(CliError(format!("unknown option '{other}'"))),
-        }
-    }
-    for &id in &act {
-        let mut d = Device::new(id, Kind::Actuator);
-        d.set_cfg(bear::ConfigReg::Mode, bear::RegValue::U32(o.mode));
-        o.devices.push(d);
-    }
-    for &id in &sensors {
-        if act.contains(&id) {
-            return Err(CliError(format!(
-                "ID {id} is both an actuator and a sensor"
-            )));
-        }
-        o.devices.push(Device::new(id, Kind::ContactSensor));
-    }
-    Ok(o)
+    let a = <Args as clap::Parser>::try_parse_from(
+        std::iter::once("bear-emulator").chain(args.iter().map(String::as_str)),
+    )
+    .map_err(|e| CliError(e.to_string()))?;
+    a.options()
 }
 
 #[cfg(test)]
@@ -181,6 +206,8 @@ mod tests {
             "3:0x08",
             "--missing",
             "2",
+            "--error-bits",
+            "1:4",
         ]))
         .unwrap();
         assert_eq!(o.devices.len(), 4);
@@ -191,10 +218,19 @@ mod tests {
                 ids: vec![2]
             }
         );
-        assert_eq!(o.faults.error_bits, vec![(3, 0x08)]);
+        assert_eq!(o.faults.error_bits, vec![(3, 0x08), (1, 4)]);
         assert_eq!(o.faults.missing, vec![2]);
+        assert_eq!(o.faults.corrupt_checksum, Rule::default());
         assert!(parse(&s(&["--drop", "2"])).is_err());
         assert!(parse(&s(&["--bogus"])).is_err());
         assert!(parse(&s(&["--ids", "1", "--sensors", "1"])).is_err());
+    }
+
+    #[test]
+    fn defaults_are_ten_actuators_in_mode_0_and_no_faults() {
+        let o = parse(&[]).unwrap();
+        assert_eq!(o.devices.len(), 10);
+        assert_eq!((o.seed, o.mode, o.link), (1, 0, None));
+        assert_eq!(o.faults, Faults::default());
     }
 }

@@ -5,18 +5,13 @@ use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        let _ = writeln!(std::io::stdout(), "{}", bear_emulator::cli::USAGE);
-        return;
-    }
-    let opts = match bear_emulator::cli::parse(&args) {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("bear-emulator: {e}");
-            std::process::exit(2);
-        }
-    };
+    let args: bear_emulator::cli::Args = clap::Parser::parse();
+    // Each value parsed on its own but the set inconsistent: a usage error too (exit 2).
+    let opts = args.options().unwrap_or_else(|e| {
+        <bear_emulator::cli::Args as clap::CommandFactory>::command()
+            .error(clap::error::ErrorKind::ArgumentConflict, e)
+            .exit()
+    });
     let pty = match bear_emulator::pty::Pty::open() {
         Ok(p) => p,
         Err(e) => {
