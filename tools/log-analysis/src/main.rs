@@ -8,59 +8,96 @@ use artemis_log_analysis::{Options, analyze, extract};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: artemis-analyze LOG.mcap [--out DIR] [--from S] [--to S] [--signed-power] [--cot-window S] [--v-min V] [--contact-force N] [--urdf PATH]\n       artemis-analyze recover IN.mcap OUT.mcap";
+/// The Chapter 4 measures of an artemis-logger MCAP file: prints the summary table and, with
+/// `--out`, writes `DIR/series.csv` and PNG plots. `artemis-analyze recover IN OUT` rewrites a
+/// log cut short by SIGKILL.
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "artemis-analyze",
+    version,
+    args_override_self = true,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
+struct Args {
+    /// The log to analyse (MCAP, from artemis-logger).
+    #[arg(value_name = "LOG.mcap", required = true)]
+    input: Option<PathBuf>,
+    /// Write `series.csv` and the PNG plots into this folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Analyse from this robot time on, s (default: the start).
+    #[arg(long, value_name = "S", default_value_t = 0.0, value_parser = non_negative, allow_negative_numbers = true)]
+    from: f64,
+    /// Analyse up to this robot time, s (default: the end).
+    #[arg(long, value_name = "S", value_parser = non_negative, allow_negative_numbers = true)]
+    to: Option<f64>,
+    /// Signed power `Σ τω` instead of `Σ |τω|` in the cost of transport (Eq. 4.2).
+    #[arg(long)]
+    signed_power: bool,
+    /// Cost-of-transport averaging window, s.
+    #[arg(long, value_name = "S", default_value_t = Options::default().cot_window, value_parser = non_negative, allow_negative_numbers = true)]
+    cot_window: f64,
+    /// Speed below which the cost of transport is undefined, m/s.
+    #[arg(long, value_name = "V", default_value_t = Options::default().v_min, value_parser = non_negative, allow_negative_numbers = true)]
+    v_min: f64,
+    /// Toe + heel force above which a foot counts as in contact, N.
+    #[arg(long, value_name = "N", default_value_t = Options::default().contact_force, value_parser = non_negative, allow_negative_numbers = true)]
+    contact_force: f64,
+    /// Robot model (default: the repository's `models/artemis.urdf`).
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
 
-fn run() -> Result<(), String> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some("recover") {
-        let [_, input, output] = &args[..] else {
-            return Err(format!("recover needs IN and OUT\n{USAGE}"));
-        };
-        let log =
-            artemis_log::recover(input.as_ref(), output.as_ref()).map_err(|e| e.to_string())?;
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// Rewrite a log cut short by SIGKILL: keeps every complete chunk, adds summary and footer.
+    Recover {
+        /// The damaged log.
+        #[arg(value_name = "IN.mcap")]
+        input: PathBuf,
+        /// Where to write the repaired log.
+        #[arg(value_name = "OUT.mcap")]
+        output: PathBuf,
+    },
+}
+
+/// A finite number ≥ 0.
+fn non_negative(v: &str) -> Result<f64, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite() && *x >= 0.0)
+        .ok_or_else(|| "expected a non-negative number".into())
+}
+
+fn run(args: Args) -> Result<(), String> {
+    if let Some(Command::Recover { input, output }) = &args.command {
+        let log = artemis_log::recover(input, output).map_err(|e| e.to_string())?;
         eprintln!(
-            "recovered {} messages in {} complete chunks from {input} into {output}{}",
+            "recovered {} messages in {} complete chunks from {} into {}{}",
             log.messages.len(),
             log.chunks,
+            input.display(),
+            output.display(),
             log.truncated
                 .map_or(String::new(), |t| format!(" (input ended: {t})"))
         );
         return Ok(());
     }
-    let mut input = None;
-    let mut out = None;
-    let mut urdf = None;
-    let mut o = Options::default();
-    let (mut from, mut to) = (0.0, f64::INFINITY);
-    let mut it = args.into_iter();
-    while let Some(a) = it.next() {
-        let mut value = |n: &str| it.next().ok_or_else(|| format!("{n} needs a value"));
-        let num = |n: &str, v: String| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite() && *x >= 0.0)
-                .ok_or_else(|| format!("{n} {v:?}: expected a non-negative number"))
-        };
-        match a.as_str() {
-            "--out" => out = Some(PathBuf::from(value("--out")?)),
-            "--urdf" => urdf = Some(PathBuf::from(value("--urdf")?)),
-            "--from" => from = num("--from", value("--from")?)?,
-            "--to" => to = num("--to", value("--to")?)?,
-            "--signed-power" => o.signed_power = true,
-            "--cot-window" => o.cot_window = num("--cot-window", value("--cot-window")?)?,
-            "--v-min" => o.v_min = num("--v-min", value("--v-min")?)?,
-            "--contact-force" => {
-                o.contact_force = num("--contact-force", value("--contact-force")?)?
-            }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(());
-            }
-            s if s.starts_with('-') => return Err(format!("unknown option {s:?}\n{USAGE}")),
-            s => input = Some(PathBuf::from(s)),
-        }
-    }
-    let input = input.ok_or_else(|| USAGE.to_string())?;
+    let Some(input) = args.input else {
+        unreachable!("clap requires LOG.mcap without a subcommand")
+    };
+    let (out, urdf) = (args.out, args.urdf);
+    let o = Options {
+        signed_power: args.signed_power,
+        cot_window: args.cot_window,
+        v_min: args.v_min,
+        contact_force: args.contact_force,
+        ..Options::default()
+    };
+    let (from, to) = (args.from, args.to.unwrap_or(f64::INFINITY));
     let log = artemis_log::read::read_file(&input).map_err(|e| e.to_string())?;
     if let Some(t) = &log.truncated {
         eprintln!(
@@ -74,9 +111,6 @@ fn run() -> Result<(), String> {
         None => artemis_model::load_default(),
     }
     .map_err(|e| e.to_string())?;
-    if from >= to {
-        return Err(format!("--from {from} must be before --to {to}"));
-    }
     let mut run = extract(&log).map_err(|e| e.to_string())?;
     if from > 0.0 || to.is_finite() {
         run = run.window(from, to);
@@ -113,7 +147,18 @@ fn say(s: &str) {
 }
 
 fn main() -> ExitCode {
-    match run() {
+    let args = <Args as clap::Parser>::parse();
+    if let Some(to) = args.to
+        && args.from >= to
+    {
+        <Args as clap::CommandFactory>::command()
+            .error(
+                clap::error::ErrorKind::ValueValidation,
+                format!("--from {} must be before --to {to}", args.from),
+            )
+            .exit();
+    }
+    match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("artemis-analyze: {e}");

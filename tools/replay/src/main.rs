@@ -5,33 +5,33 @@
 use artemis_control::{Controller, ControllerConfig};
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: artemis-replay LOG.mcap [--config config/controller.toml] [--tol 1e-9]";
+/// Replays the logged inputs of an artemis-logger MCAP file through a fresh controller and
+/// reports where its commands differ from the logged ones. Exit status: 0 identical within the
+/// tolerance, 1 they differ, 2 usage error or unreadable log/config.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-replay", version, args_override_self = true)]
+struct Args {
+    /// The log to replay (MCAP, from artemis-logger).
+    #[arg(value_name = "LOG.mcap")]
+    input: String,
+    /// Controller configuration to replay with (should be the one the log was recorded with).
+    #[arg(long, value_name = "FILE", default_value = "config/controller.toml")]
+    config: String,
+    /// Largest difference (absolute, per command field) still counted as equal; 0 = bit for bit.
+    #[arg(long, value_name = "TOL", default_value_t = 1e-9, value_parser = non_negative, allow_negative_numbers = true)]
+    tol: f64,
+}
+
+/// A finite number ≥ 0.
+fn non_negative(v: &str) -> Result<f64, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|t| t.is_finite() && *t >= 0.0)
+        .ok_or_else(|| "expected a non-negative number".into())
+}
 
 fn run() -> Result<bool, String> {
-    let mut input = None;
-    let mut config = "config/controller.toml".to_string();
-    let mut tol = 1e-9;
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--config" => config = it.next().ok_or("--config needs a value")?,
-            "--tol" => {
-                let v = it.next().ok_or("--tol needs a value")?;
-                tol = v
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|t| t.is_finite() && *t >= 0.0)
-                    .ok_or_else(|| format!("--tol {v:?}: expected a non-negative number"))?;
-            }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(true);
-            }
-            s if s.starts_with('-') => return Err(format!("unknown option {s:?}\n{USAGE}")),
-            s => input = Some(s.to_string()),
-        }
-    }
-    let input = input.ok_or(USAGE)?;
+    let Args { input, config, tol } = clap::Parser::parse();
     let log = artemis_log::read::read_file(input.as_ref()).map_err(|e| e.to_string())?;
     let cfg = ControllerConfig::from_file(&config).map_err(|e| e.to_string())?;
     let model = artemis_model::Model::load(&cfg.urdf, &cfg.actuators).map_err(|e| e.to_string())?;
