@@ -1,4 +1,4 @@
-//! Argument parsing and the three subcommands.
+//! The command line (clap) and the three subcommands.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -28,41 +28,43 @@ pub fn parse_vector(name: &str, text: &str, n: usize) -> Result<Vec<f64>, String
     Ok(out)
 }
 
-struct Options {
-    command: String,
+/// The model inspection tool: prints JSON for scripts.
+#[derive(clap::Parser, Debug)]
+#[command(name = "artemis-model", version, args_override_self = true)]
+pub struct Cli {
+    /// Robot description (default: the repository's `models/artemis.urdf`).
+    #[arg(long, value_name = "PATH", global = true)]
     urdf: Option<PathBuf>,
+    /// Actuator table (default: the repository's `models/artemis-actuators.toml`).
+    #[arg(long, value_name = "PATH", global = true)]
     actuators: Option<PathBuf>,
-    q: Option<String>,
-    v: Option<String>,
-    a: Option<String>,
+    #[command(subcommand)]
+    command: Command,
 }
 
-fn parse_options(args: &[String]) -> Result<Options, String> {
-    let command = args.first().cloned().ok_or("missing subcommand")?;
-    let mut o = Options {
-        command,
-        urdf: None,
-        actuators: None,
-        q: None,
-        v: None,
-        a: None,
-    };
-    let mut it = args[1..].iter();
-    while let Some(flag) = it.next() {
-        let mut value = || it.next().cloned().ok_or(format!("{flag} needs a value"));
-        match flag.as_str() {
-            "--urdf" => o.urdf = Some(value()?.into()),
-            "--actuators" => o.actuators = Some(value()?.into()),
-            "--q" => o.q = Some(value()?),
-            "--v" => o.v = Some(value()?),
-            "--a" => o.a = Some(value()?),
-            other => return Err(format!("unknown option `{other}`")),
-        }
-    }
-    Ok(o)
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// Joint names, total mass, armature, gear ratios, limits and frame names.
+    Info,
+    /// Centre of mass, mass matrix M, nonlinear effects h, inverse dynamics τ, frame poses and
+    /// contact-frame Jacobians at one state.
+    Dynamics {
+        /// Configuration, nq comma-separated numbers: base position (m), base quaternion
+        /// x y z w, joint angles (rad).
+        #[arg(long, value_name = "Q", allow_hyphen_values = true)]
+        q: String,
+        /// Velocity, nv comma-separated numbers (base twist, joint rates in rad/s; default 0).
+        #[arg(long, value_name = "V", allow_hyphen_values = true)]
+        v: Option<String>,
+        /// Acceleration, nv comma-separated numbers (default 0).
+        #[arg(long, value_name = "A", allow_hyphen_values = true)]
+        a: Option<String>,
+    },
+    /// Median ns per call of forward kinematics, Jacobians, RNEA and CRBA.
+    Bench,
 }
 
-fn load(o: &Options) -> Result<Model, String> {
+fn load(o: &Cli) -> Result<Model, String> {
     let dir = default_models_dir();
     let urdf = o.urdf.clone().unwrap_or_else(|| dir.join("artemis.urdf"));
     let act = o
@@ -80,41 +82,30 @@ fn matrix_json(m: &artemis_model::nalgebra::DMatrix<f64>) -> Value {
     )
 }
 
-/// Runs a command line and returns the JSON to print.
-pub fn run(args: &[String]) -> Result<Value, String> {
-    let o = parse_options(args)?;
-    match o.command.as_str() {
-        "info" => {
-            if o.q.is_some() || o.v.is_some() || o.a.is_some() {
-                return Err("info takes no --q/--v/--a".into());
-            }
-            let m = load(&o)?;
-            Ok(info(&m))
-        }
-        "dynamics" => {
-            let m = load(&o)?;
-            let q = parse_vector("--q", o.q.as_deref().ok_or("dynamics needs --q")?, m.nq)?;
+/// Runs a parsed command line and returns the JSON to print.
+pub fn run(o: &Cli) -> Result<Value, String> {
+    match &o.command {
+        Command::Info => Ok(info(&load(o)?)),
+        Command::Dynamics { q, v, a } => {
+            let m = load(o)?;
+            let q = parse_vector("--q", q, m.nq)?;
             let quat_norm = q[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
             if (quat_norm - 1.0).abs() > 1e-6 {
                 return Err(format!(
                     "--q: base quaternion (entries 3..7, x y z w) has norm {quat_norm}, expected 1"
                 ));
             }
-            let v = match &o.v {
+            let v = match v {
                 Some(t) => parse_vector("--v", t, m.nv)?,
                 None => vec![0.0; m.nv],
             };
-            let a = match &o.a {
+            let a = match a {
                 Some(t) => parse_vector("--a", t, m.nv)?,
                 None => vec![0.0; m.nv],
             };
             Ok(dynamics(&m, &q, &v, &a))
         }
-        "bench" => {
-            let m = load(&o)?;
-            Ok(bench(&m))
-        }
-        other => Err(format!("unknown subcommand `{other}`")),
+        Command::Bench => Ok(bench(&load(o)?)),
     }
 }
 

@@ -12,17 +12,16 @@ mod cli;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let args: cli::Cli = clap::Parser::parse();
     match cli::run(&args) {
         Ok(json) => {
             println!("{json}");
             ExitCode::SUCCESS
         }
         Err(e) => {
+            // A vector of the wrong length (only known once the model is loaded), or a model
+            // that does not load: 2, as before the command line moved to clap.
             eprintln!("artemis-model: {e}");
-            eprintln!(
-                "usage: artemis-model info | dynamics --q Q [--v V] [--a A] | bench  [--urdf PATH] [--actuators PATH]"
-            );
             ExitCode::from(2)
         }
     }

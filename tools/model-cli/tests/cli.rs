@@ -101,12 +101,36 @@ fn bad_arguments_fail_with_a_clear_message() {
     assert_ne!(code, 0);
     assert!(err.contains("quaternion"), "{err}");
     let (code, _, err) = run(&["frobnicate"]);
-    assert_ne!(code, 0);
-    assert!(err.contains("unknown subcommand"), "{err}");
+    assert_eq!(code, 2);
+    assert!(err.contains("unrecognized subcommand"), "{err}");
+    // Options are order-free and the common ones go anywhere; misuse is a usage error, 2.
+    let (code, _, err) = run(&["info", "--q", "0"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--q"), "{err}");
+    let (code, _, err) = run(&["dynamics"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--q"), "{err}");
+    let (code, _, err) = run(&["--urdf", "/nonexistent.urdf", "info"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("/nonexistent.urdf"), "{err}");
     let (code, _, err) = run(&["info", "--urdf", "/nonexistent.urdf"]);
     assert_ne!(code, 0);
     assert!(err.contains("/nonexistent.urdf"), "{err}");
     let (code, _, err) = run(&["dynamics", "--q", &stand_q(), "--v", "1"]);
     assert_ne!(code, 0);
     assert!(err.contains("--v takes 26"), "{err}");
+}
+
+#[test]
+fn help_exits_0_and_lists_the_subcommands_and_options() {
+    let (code, out, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    for s in ["info", "dynamics", "bench", "--urdf", "--actuators"] {
+        assert!(out.contains(s), "{s}: {out}");
+    }
+    let (code, out, _) = run(&["dynamics", "--help"]);
+    assert_eq!(code, 0);
+    for s in ["--q", "--v", "--a", "--urdf"] {
+        assert!(out.contains(s), "{s}: {out}");
+    }
 }

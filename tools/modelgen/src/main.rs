@@ -4,13 +4,18 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Writes the generated model files (URDF, MJCF, collision and actuator tables) into `models/`
+/// from `models/source/artemis-tables.toml`.
+#[derive(clap::Parser, Debug)]
+#[command(name = "modelgen", version, args_override_self = true)]
+struct Args {
+    /// Write nothing; exit 1 if a committed file differs from what the tables produce.
+    #[arg(long)]
+    check: bool,
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let check = args.iter().any(|a| a == "--check");
-    if let Some(bad) = args.iter().find(|a| *a != "--check") {
-        eprintln!("modelgen: unknown argument `{bad}` (usage: modelgen [--check])");
-        return ExitCode::from(2);
-    }
+    let Args { check } = clap::Parser::parse();
     let models = artemis_model::default_models_dir();
     let tables_path: PathBuf = models.join("source/artemis-tables.toml");
     let text = match std::fs::read_to_string(&tables_path) {

@@ -1,0 +1,47 @@
+//! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
+//! option is a usage error, exit 2, naming the option. Nothing here starts the simulation.
+
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_estimation-eval"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn usage_error(args: &[&str], option: &str) {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(option), "{args:?}: {err}");
+}
+
+#[test]
+fn help_exits_0_and_lists_the_options() {
+    let o = run(&["--help"]);
+    assert_eq!(o.status.code(), Some(0));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for option in [
+        "--duration",
+        "--imu-noise",
+        "--policy",
+        "--drop",
+        "--sway",
+        "--push",
+        "--push-duration",
+        "--csv",
+        "residual",
+    ] {
+        assert!(out.contains(option), "{option} missing from --help: {out}");
+    }
+}
+
+#[test]
+fn bad_arguments_exit_2_naming_the_option() {
+    usage_error(&["--duration", "long"], "--duration");
+    usage_error(&["--policy", "guess"], "--policy");
+    usage_error(&["--imu-noise", "-1"], "--imu-noise");
+    usage_error(&["--csv"], "--csv");
+    usage_error(&["--frobnicate"], "--frobnicate");
+}
