@@ -12,10 +12,8 @@
 //!   the next swing is the last one and lands beyond the capture point;
 //! - **stopped**: both feet down; the controller hands back to BALANCE.
 //!
-//! The controller is blind (Section 4.3.1.4, Figure 4.8): each foot's ground height is its
-//! estimated sole height at its last touchdown. The CoM height follows the two feet's mean at
-//! `height_rate`, and each footstep aims at the lower foot. A surface above that ends the
-//! swing by early touchdown, one below it is found in the late extension.
+//! The controller is blind: the ground height is the stance foot's estimated height at its
+//! touchdown, and each footstep is planned at that height.
 
 use artemis_estimation::StateEstimate;
 use artemis_estimation::lie::{quat_xyzw_to_matrix, roll_pitch_yaw};
@@ -125,9 +123,6 @@ pub struct Walk {
     phase_since: f64,
     first_swing: usize,
     stance_points: [Vec3; 4],
-    /// Each sole's height at its last touchdown, `[left, right]`.
-    foot_ground: [f64; 2],
-    /// The ground under the CoM height: the feet's mean, slewed at `height_rate`.
     ground_z: f64,
     heading: f64,
     height: f64,
@@ -176,7 +171,6 @@ impl Walk {
             phase_since: 0.0,
             first_swing: 0,
             stance_points: [Vec3::zeros(); 4],
-            foot_ground: [0.0; 2],
             ground_z: 0.0,
             heading: 0.0,
             height: 0.0,
@@ -229,8 +223,7 @@ impl Walk {
         let st = *self.wbc.state();
         let time = p.inputs.time;
         self.stance_points = st.points;
-        self.foot_ground = [0, 1].map(|f| (st.points[2 * f].z + st.points[2 * f + 1].z) / 2.0);
-        self.ground_z = (self.foot_ground[0] + self.foot_ground[1]) / 2.0;
+        self.ground_z = st.points.iter().map(|x| x.z).sum::<f64>() / 4.0;
         let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
         self.heading = rpy[2];
         self.height = st.com.z - self.ground_z;
@@ -317,12 +310,8 @@ impl Walk {
             self.heading += cmd.yaw_rate * dt;
         }
         let target_height = sp.com_height.unwrap_or(self.height);
-        let max_step = c.height_rate * dt;
-        self.nominal_height += (target_height - self.nominal_height).clamp(-max_step, max_step);
-        // Blind: a foot landing on a box moves the CoM height half the box height, smoothly,
-        // instead of lifting the body the whole height at once (and the other foot off).
-        let ground = (self.foot_ground[0] + self.foot_ground[1]) / 2.0;
-        self.ground_z += (ground - self.ground_z).clamp(-max_step, max_step);
+        self.nominal_height +=
+            (target_height - self.nominal_height).clamp(-c.height_rate * dt, c.height_rate * dt);
 
         // Steps 3–4: desired contact and gait bookkeeping.
         match self.phase {
@@ -367,8 +356,7 @@ impl Walk {
                         // Hold the new stance points where they landed (no-slip).
                         self.stance_points[2 * foot] = st.points[2 * foot];
                         self.stance_points[2 * foot + 1] = st.points[2 * foot + 1];
-                        self.foot_ground[foot] =
-                            (st.points[2 * foot].z + st.points[2 * foot + 1].z) / 2.0;
+                        self.ground_z = (st.points[2 * foot].z + st.points[2 * foot + 1].z) / 2.0;
                         self.stride_feedback(st.com, time, cmd.velocity);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
@@ -406,7 +394,7 @@ impl Walk {
             let stance_sole = (self.stance_points[2 * o] + self.stance_points[2 * o + 1]) / 2.0;
             let inp = FootstepInput {
                 swing_foot: f,
-                stance: [stance_sole.x, stance_sole.y, self.foot_ground[o]],
+                stance: [stance_sole.x, stance_sole.y, self.ground_z],
                 com: st.com.into(),
                 com_vel: st.com_vel.into(),
                 angular_momentum: st.angular_momentum.into(),
@@ -421,14 +409,11 @@ impl Walk {
                     cmd.velocity[1] + self.velocity_correction[1],
                 ],
             };
-            let mut fs = if self.phase == WalkPhase::Stopping {
+            let fs = if self.phase == WalkPhase::Stopping {
                 self.planner.plan_capture(&inp, c.stop_margin)
             } else {
                 self.planner.plan(&inp)
             };
-            // Blind: aim at the lower of the two feet. A higher surface ends the swing early
-            // (early touchdown); a lower one than both is reached in the late extension.
-            fs.position[2] = self.foot_ground[0].min(self.foot_ground[1]);
             // On a solver failure the previous trajectory is kept.
             let _ = self.swing[f].update(time, fs.position, fs.yaw);
             swing_solve_time += self.swing[f].last_solve_time;
