@@ -141,7 +141,9 @@ fn run(strict: bool) {
     if let Ok(Some(j)) = js.latest() {
         start = j.header.seq;
     }
-    wait_tick(&mut js, start + 60_000, &mut procs);
+    // The logger's first sample may come a few hundred ticks after `start` (it is still
+    // subscribing while the lockstep set runs on), so run 2 s past the 60 s that must be logged.
+    wait_tick(&mut js, start + 62_000, &mut procs);
     let status = stop(procs.0.last_mut().unwrap());
     let logs = std::fs::read_to_string(dir.join("logger.log")).unwrap_or_default();
     assert!(status.success(), "{status:?}\n{logs}");
