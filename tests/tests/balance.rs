@@ -1,5 +1,5 @@
 //! BALANCE on the whole-body controller in lockstep MuJoCo, the state estimate in the loop
-//! (issue 10). The operator's requests come as the supervisor sends them: a 10 Hz stream of
+//! (Sections 3.2.6, 4.2). The operator's requests come as the supervisor sends them: a 10 Hz stream of
 //! `OperatorCommand`s carrying the mode as a level. The CoM is measured on ground truth: the
 //! sim's base pose and the joint states through `artemis_model::center_of_mass`.
 

@@ -1,4 +1,4 @@
-//! A peer built with a different message layout is refused with a clear error (issue 3).
+//! A peer built with a different message layout is refused with a clear error (docs/CONTRACT.md).
 
 use std::process::Command;
 use std::time::Duration;

@@ -1,4 +1,4 @@
-//! `artemis-controller --export-qp` on a lockstep BALANCE run (issue 10): the controller writes
+//! `artemis-controller --export-qp` on a lockstep BALANCE run (docs/QP-EXPORT.md): the controller writes
 //! one JSON Lines record per whole-body QP it solves, and the offline bench
 //! (`artemis-qp-bench`), rebuilding the problems from the file the way the controller solves
 //! them, reproduces every one of the controller's solutions bit for bit.

@@ -1,4 +1,4 @@
-//! Replay exactness (issue 10): in lockstep the 500 Hz step runs on every second tick in a
+//! Replay exactness: in lockstep the 500 Hz step runs on every second tick in a
 //! fixed order, so a run is deterministic and `artemis-replay` reproduces it. A short lockstep
 //! run of the real process set (sim with CV7 IMU noise, safety, controller, and the MCAP logger
 //! started first) goes through STAND into BALANCE, with operator set-point changes arriving

@@ -1,4 +1,4 @@
-//! The full safety suite (issue 4) in the running lockstep process set: each injected fault
+//! The full safety suite (docs/SAFETY.md) in the running lockstep process set: each injected fault
 //! ends in HALT_DAMPING with the right rule and subject, and a nominal standing minute trips
 //! nothing. Faults: a commanded self-collision, a velocity spike and an oscillating command
 //! (controller `--fault-*` flags), and an actuator error byte (sim `--fault-error-byte`).

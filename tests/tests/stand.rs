@@ -1,4 +1,4 @@
-//! The process set stands the robot in lockstep MuJoCo (issue 3) and hands over to BALANCE.
+//! The process set stands the robot in lockstep MuJoCo and hands over to BALANCE.
 
 use std::time::Duration;
 

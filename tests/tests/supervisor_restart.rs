@@ -1,4 +1,4 @@
-//! The supervisor (`artemis`) driving the real lockstep stack (issue 3): kill the controller, see
+//! The supervisor (`artemis`) driving the real lockstep stack (docs/SUPERVISOR.md): kill the controller, see
 //! safety latch; restart it through the supervisor, see it reconnect and stay PASSIVE with safety
 //! still latched; re-arm, see it STAND again. Then 20 kill/restart cycles leave no dead iceoryx2
 //! node, no zombie and no stale shared memory.

@@ -1,4 +1,4 @@
-//! WALK in lockstep MuJoCo with the state estimate in the loop (issue 11): one stack walks a
+//! WALK in lockstep MuJoCo with the state estimate in the loop (Sections 3.2.2–3.2.5, 4.3.1): one stack walks a
 //! scripted session the way an operator drives it, a 10 Hz stream of `OperatorCommand`s:
 //! stepping in place for 60 s, forward, backward, sideways, turning on the spot, back to
 //! stepping in place, then a BALANCE request that stops it into double support.

@@ -27,7 +27,7 @@
 //!
 //! `--fault-nan-after-tick N` is fault injection for tests: from joint-state tick N on, every
 //! command carries a NaN feed-forward torque, as a broken controller would. The other
-//! `--fault-*` flags exercise the safety checks of issue 4 (tests/tests/safety_checks.rs): ramp
+//! `--fault-*` flags exercise the safety checks (tests/tests/safety_checks.rs): ramp
 //! one joint into a self-colliding posture, step it (velocity spike) or oscillate it.
 
 use std::process::ExitCode;
@@ -123,7 +123,7 @@ impl Args {
     }
 }
 
-/// Test-only command faults for the safety checks of issue 4 (`--fault-posture`,
+/// Test-only command faults for the safety checks (`--fault-posture`,
 /// `--fault-velocity-step`, `--fault-oscillation`).
 #[derive(Debug, Clone, Copy)]
 enum CommandFault {

@@ -45,7 +45,7 @@ pub fn command(m: &JointCommand) -> CommandView {
     }
 }
 
-/// Threshold set for the controller's FSM state (issue 4 adds jumping).
+/// Threshold set for the controller's FSM state.
 pub fn behaviour(s: Result<FsmState, artemis_msgs::InvalidEnum>) -> Behaviour {
     match s {
         Ok(FsmState::Walk) => Behaviour::Walking,

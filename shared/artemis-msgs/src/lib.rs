@@ -116,7 +116,7 @@ wire_enum! {
 }
 
 wire_enum! {
-    /// Controller finite-state-machine state (Section 3.1.3). Later issues add states.
+    /// Controller finite-state-machine state (Section 3.1.3, docs/ARCHITECTURE.md "FSM").
     pub enum FsmState {
         /// No torque, waiting for an operator request.
         Passive = 0,
@@ -124,11 +124,11 @@ wire_enum! {
         Stand = 1,
         /// Damping all joints after a fault.
         HaltDamping = 2,
-        /// Balancing (reserved for the balance issue).
+        /// Balancing on the whole-body controller (Section 3.2.6).
         Balance = 3,
-        /// Walking (reserved).
+        /// Walking (Section 4.3.1).
         Walk = 4,
-        /// Running (reserved).
+        /// Running (Section 4.3.2; not built yet: a request is refused).
         Run = 5,
     }
 }
@@ -142,11 +142,11 @@ wire_enum! {
         Passive = 1,
         /// Go to STAND.
         Stand = 2,
-        /// Go to BALANCE (reserved).
+        /// Go to BALANCE.
         Balance = 3,
-        /// Go to WALK (reserved).
+        /// Go to WALK (through BALANCE).
         Walk = 4,
-        /// Go to RUN (reserved).
+        /// Go to RUN (refused until RUN exists).
         Run = 5,
     }
 }
@@ -580,7 +580,7 @@ message! {
 
 message! {
     /// A push for the simulation: apply `force` at the centre of mass of body `body` for
-    /// `duration_s` of sim time (issue 7: pushes for estimation tests and the operator).
+    /// `duration_s` of sim time (pushes for estimation and balance tests and the operator).
     /// Simulation only; the sim validates it ([`SimPush::body_name`], [`SimPush::check`]).
     pub struct SimPush ("artemis::SimPush", services::SIM_PUSH) {
         /// Common header.

@@ -9,7 +9,7 @@
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// Behaviour the thresholds are tuned for (issue 4 switches sets from the controller's FSM state).
+/// Behaviour the thresholds are tuned for (sets switch with the controller's FSM state).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Behaviour {
     /// Standing (STAND, PASSIVE, HALT_DAMPING).
@@ -99,7 +99,7 @@ pub struct CommandThresholds {
     pub velocity_max: f64,
 }
 
-/// Measured joint-state thresholds (issue 4: rules 101–103). Position and torque limits are the
+/// Measured joint-state thresholds (rules 101–103, docs/SAFETY.md). Position and torque limits are the
 /// URDF's Appendix C soft limits; these are the margins and the velocity bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -5,8 +5,8 @@ use core::fmt;
 
 /// The rule that fired. Codes are stable: they travel in `SafetyStatus` as a `u16`.
 ///
-/// Codes 1..=99 are this issue's liveness and command rules; 100.. are reserved for the full
-/// suite of issue 4 (self-collision, velocity, IMU, oscillation, actuator error codes).
+/// Codes 1..=99 are the liveness and command rules; 100.. the measured-state checks
+/// (self-collision, velocity, IMU, oscillation, actuator error codes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u16)]
 pub enum Rule {
@@ -35,21 +35,21 @@ pub enum Rule {
     /// The safety process (re)started while a controller was already commanding torque: it
     /// cannot vouch for what happened while it was away, so it starts latched.
     StartedWhileCommanding = 12,
-    /// Self-collision distance below margin (issue 4).
+    /// Self-collision distance below margin.
     SelfCollision = 100,
-    /// Joint velocity above desired-plus-percentage or absolute limit (issue 4).
+    /// Joint velocity above desired-plus-percentage or absolute limit.
     JointVelocity = 101,
-    /// Measured joint position beyond the soft limit (issue 4).
+    /// Measured joint position beyond the soft limit.
     JointPosition = 102,
-    /// Measured joint torque beyond the soft limit (issue 4).
+    /// Measured joint torque beyond the soft limit.
     JointTorque = 103,
-    /// Filtered IMU acceleration above threshold (issue 4).
+    /// Filtered IMU acceleration above threshold.
     ImuAcceleration = 104,
-    /// Filtered IMU angular rate above threshold (issue 4).
+    /// Filtered IMU angular rate above threshold.
     ImuAngularRate = 105,
-    /// Sustained high-frequency joint oscillation (issue 4).
+    /// Sustained high-frequency joint oscillation.
     JointOscillation = 106,
-    /// Actuator error byte set, or an unexpected reply (issue 4).
+    /// Actuator error byte set, or an unexpected reply.
     ActuatorError = 107,
 }
 
@@ -172,7 +172,7 @@ pub enum Subject {
     Robot,
     /// One joint, by index in [`JOINT_NAMES`].
     Joint(u8),
-    /// A pair of links, by index in the collision model (issue 4).
+    /// A pair of links, by index in the collision model.
     LinkPair(u16, u16),
     /// An IMU axis (0 = x, 1 = y, 2 = z).
     Axis(u8),

@@ -1,4 +1,4 @@
-//! Pushes (issue 7): an external force at a named body for a duration of sim time, requested
+//! Pushes: an external force at a named body for a duration of sim time, requested
 //! with [`SimPush`] on `artemis/sim_push` by tests, tools or the operator.
 //!
 //! A valid push starts on the next physics step and lasts `round(duration_s / timestep)` steps

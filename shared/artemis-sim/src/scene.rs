@@ -1,4 +1,4 @@
-//! Terrain scenes (issue 11): static geoms added to the robot model at load time.
+//! Terrain scenes (README, "Terrain"): static geoms added to the robot model at load time.
 //!
 //! A scene is a small TOML file in `config/scenes/` (chosen per run with `--scene NAME_OR_FILE`).
 //! The robot model stays one generated file (`models/artemis.xml`); [`Scene::insert_into`] adds

@@ -1,4 +1,4 @@
-//! The teleop (issue 11): a gamepad (gilrs) or the terminal keyboard drives the operator
+//! The teleop (Section 4.3, step 2): a gamepad (gilrs) or the terminal keyboard drives the operator
 //! set-point through the supervisor, as `artemis command` does: the supervisor stays the one
 //! publisher of `artemis/operator_command`.
 //!

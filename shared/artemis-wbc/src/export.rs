@@ -1,4 +1,4 @@
-//! QP export for offline solver comparisons (issue 10 benchmarks; format in `docs/QP-EXPORT.md`).
+//! QP export for offline solver comparisons (docs/BENCHMARKS.md; format in `docs/QP-EXPORT.md`).
 //!
 //! Format: JSON Lines, one QP per line, in clarabel's form
 //! `min ½xᵀPx + qᵀx  s.t.  Ax + s = b,  s ∈ {0}^zero × R₊^nonneg`:

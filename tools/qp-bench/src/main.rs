@@ -5,7 +5,7 @@
 //! The base settings are the `[solver]` table of `--wbc` (what the controller runs); `--set`
 //! changes clarabel settings on top (`tol=1e-6,equilibrate=false,...`, plus `mode=fresh` for a
 //! new solver per QP and `eliminate_tau=true`). `--sweep` runs a fixed list of variants
-//! (the issue 10 settings study) and prints one markdown table. Accuracy is against the
+//! (the settings study in docs/BENCHMARKS.md) and prints one markdown table. Accuracy is against the
 //! controller's own solutions stored in the file; with the controller's settings and the
 //! default update mode the bench reproduces them bit for bit. `--repeat R` solves everything R
 //! times and keeps each QP's fastest time (the solutions are the same every time). `--json`

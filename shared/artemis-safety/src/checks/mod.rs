@@ -1,6 +1,6 @@
 //! The checks, one file per check, each implementing [`crate::Check`]: liveness/freshness and
-//! command sanity (issue 3); actuator error codes, measured joint limits and velocity, IMU,
-//! oscillation and self-collision (issue 4).
+//! command sanity; actuator error codes, measured joint limits and velocity, IMU,
+//! oscillation and self-collision (Section 3.1.4, Appendix A; docs/SAFETY.md).
 
 mod actuator_error;
 mod command;
