@@ -34,7 +34,7 @@ use std::process::ExitCode;
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::time::{Duration, Instant};
 
-use artemis_bus::{Bus, BusConfig, monotonic_ns};
+use artemis_bus::{Bus, monotonic_ns};
 use artemis_control::{
     Controller, ControllerConfig, EstimatorSensors, FsmInputs, JointCommandOut, Plan, PlanInput,
     Planner, TickInputs,
@@ -58,6 +58,8 @@ const SAFETY_FRESH_TICKS: u64 = 20;
     group(clap::ArgGroup::new("fault").multiple(false))
 )]
 struct Args {
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
     /// Controller configuration (model, gains, FSM, WBC, operator limits).
     #[arg(long, value_name = "FILE", default_value = "config/controller.toml")]
     config: String,
@@ -254,7 +256,7 @@ fn run() -> Result<(), String> {
     };
     let (plan_tx, plan_rx, planner_thread) = spawn_planner(planner)?;
 
-    let bus = Bus::open("artemis-controller", &BusConfig::from_env()).map_err(|e| e.to_string())?;
+    let bus = Bus::open("artemis-controller", &args.bus.bus_config()).map_err(|e| e.to_string())?;
     let err = |e: &dyn std::fmt::Display| e.to_string();
     let mut js_sub = bus.subscriber::<JointState>().map_err(|x| err(&x))?;
     let mut imu_sub = bus.subscriber::<ImuSample>().map_err(|x| err(&x))?;

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use artemis_bus::{Bus as IoxBus, BusConfig as IoxConfig};
+use artemis_bus::Bus as IoxBus;
 use artemis_hw::{ChainId, ChainRunner, CycleReport, Fallback, Guard, HwConfig};
 use artemis_msgs::{CommandMode, JointCommand, JointState, SafetyStatus};
 use bear::{Bus, SerialTransport};
@@ -23,9 +23,8 @@ struct Args {
     /// Hardware configuration (the two BEAR chains' ports, baud rate, actuators and real-time settings).
     #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
     config: String,
-    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
-    #[arg(long, value_name = "PREFIX")]
-    bus_prefix: Option<String>,
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
 }
 const TICK: Duration = Duration::from_millis(1);
 
@@ -45,11 +44,8 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus_prefix } = clap::Parser::parse();
-    let iox = bus_prefix
-        .as_deref()
-        .map(IoxConfig::with_prefix)
-        .unwrap_or_else(IoxConfig::from_env);
+    let Args { config, bus } = clap::Parser::parse();
+    let iox = bus.bus_config();
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
 
     // Open both ports first (exclusive: a second hw process is refused here), then bring up.

@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use artemis_bus::{Bus as IoxBus, BusConfig as IoxConfig};
+use artemis_bus::Bus as IoxBus;
 use artemis_hw::HwConfig;
 use artemis_hw::imu::to_imu_sample;
 use artemis_msgs::ImuSample;
@@ -21,9 +21,8 @@ struct Args {
     /// Hardware configuration (the `[imu]` section: port, baud rate and sample rate).
     #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
     config: String,
-    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
-    #[arg(long, value_name = "PREFIX")]
-    bus_prefix: Option<String>,
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ! {
@@ -32,11 +31,8 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus_prefix } = clap::Parser::parse();
-    let iox = bus_prefix
-        .as_deref()
-        .map(IoxConfig::with_prefix)
-        .unwrap_or_else(IoxConfig::from_env);
+    let Args { config, bus } = clap::Parser::parse();
+    let iox = bus.bus_config();
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
     let Some(imu_cfg) = cfg.imu else {
         fail(format!("{config} has no [imu] section"))

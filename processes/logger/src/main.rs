@@ -11,7 +11,7 @@
 //! Usage: `artemis-logger [--output PATH] [--bus-prefix P] [--urdf PATH | --no-tf] [--tf-hz N]
 //! [--compression-threads N] [--chunk-kib N] [--flush-ms N] [--idle-ms N] [--duration-s S] [--rt-priority N]`
 
-use artemis_bus::{Bus, BusConfig, Subscriber};
+use artemis_bus::{Bus, Subscriber};
 use artemis_log::encode::N_TOPICS;
 use artemis_log::writer::WriteError;
 use artemis_log::{LogWriter, TfTree, WriterOptions};
@@ -33,9 +33,8 @@ struct Args {
     /// The MCAP file to write [default: logs/artemis-<unix seconds>.mcap].
     #[arg(long, short = 'o', value_name = "PATH")]
     output: Option<PathBuf>,
-    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
-    #[arg(long, value_name = "P")]
-    bus_prefix: Option<String>,
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
     /// URDF for the link transforms [default: the repository's models/artemis.urdf].
     #[arg(long, value_name = "PATH")]
     urdf: Option<PathBuf>,
@@ -60,9 +59,9 @@ struct Args {
     /// Stop after this many seconds (> 0) [default: run until a signal].
     #[arg(long, value_name = "S", value_parser = positive_seconds, allow_negative_numbers = true)]
     duration_s: Option<Duration>,
-    /// SCHED_FIFO priority of the bus (receiving) thread (1..=99) [default: normal scheduling].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
-    rt_priority: Option<i32>,
+    // --rt-priority: the bus (receiving) thread.
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
 }
 
 /// A positive number of seconds.
@@ -231,10 +230,7 @@ fn default_output() -> PathBuf {
 }
 
 fn run(a: Args) -> Result<(), String> {
-    let config = match &a.bus_prefix {
-        Some(p) => BusConfig::with_prefix(p),
-        None => BusConfig::from_env(),
-    };
+    let config = a.bus.bus_config();
     let output = a.output.clone().unwrap_or_else(default_output);
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -317,7 +313,7 @@ fn run(a: Args) -> Result<(), String> {
         .map_err(|e| format!("cannot start the writer thread: {e}"))?;
     // Only the bus thread: the writer (and its zstd worker) keep the normal scheduler, so the
     // heavy work never preempts anything; reception does not starve behind builds.
-    if let Some(p) = a.rt_priority {
+    if let Some(p) = a.rt.rt_priority {
         match artemis_bus::set_realtime_priority(p) {
             Ok(()) => eprintln!("artemis-logger: bus thread runs SCHED_FIFO priority {p}"),
             Err(e) => eprintln!("artemis-logger: {e}; continuing with the normal scheduler"),

@@ -15,7 +15,7 @@
 
 mod wire;
 
-use artemis_bus::{Bus, BusConfig, monotonic_ns};
+use artemis_bus::{Bus, monotonic_ns};
 use artemis_msgs::{
     ControllerStatus, ImuSample, JointCommand, JointState, OperatorCommand, SafetyStatus,
 };
@@ -30,6 +30,8 @@ use std::time::Duration;
 #[derive(clap::Parser, Debug)]
 #[command(name = "artemis-safety", version, args_override_self = true)]
 struct Args {
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
     /// Safety configuration (limits, thresholds, staleness).
     #[arg(long, value_name = "FILE", default_value = "config/safety.toml")]
     config: String,
@@ -125,7 +127,7 @@ fn run() -> Result<(), String> {
         )
     };
 
-    let bus = Bus::open("artemis-safety", &BusConfig::from_env()).map_err(|e| e.to_string())?;
+    let bus = Bus::open("artemis-safety", &args.bus.bus_config()).map_err(|e| e.to_string())?;
     let e = |e: &dyn std::fmt::Display| e.to_string();
     let mut js_sub = bus.subscriber::<JointState>().map_err(|x| e(&x))?;
     let mut imu_sub = bus.subscriber::<ImuSample>().map_err(|x| e(&x))?;

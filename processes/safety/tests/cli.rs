@@ -24,6 +24,7 @@ fn help_exits_0_and_lists_the_options() {
     let out = String::from_utf8_lossy(&o.stdout);
     for option in [
         "--config",
+        "--bus-prefix",
         "--urdf",
         "--lockstep",
         "--idle-ms",

@@ -15,7 +15,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use artemis_bus::{Bus, BusConfig};
+use artemis_bus::Bus;
 use artemis_msgs::AppliedMode;
 use artemis_sim::{ErrorByteFault, MujocoSim, Scene, SimConfig, SimMode, SimRunner};
 
@@ -48,9 +48,8 @@ struct Args {
     /// Stop after N ticks (0 = run until a signal) [default: `max_ticks` of the config].
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     max_ticks: Option<u64>,
-    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
-    #[arg(long, value_name = "P")]
-    bus_prefix: Option<String>,
+    #[command(flatten)]
+    bus: artemis_cli::BusArgs,
     /// Print a status line every N ticks (0 = never).
     #[arg(
         long,
@@ -66,9 +65,9 @@ struct Args {
     /// error byte.
     #[arg(long, value_name = "JOINT:TICK:BYTE", value_parser = parse_fault)]
     fault_error_byte: Option<ErrorByteFault>,
-    /// SCHED_FIFO priority of the sim thread (1..=99) [default: normal scheduling].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
-    rt_priority: Option<i32>,
+    // --rt-priority: the sim thread.
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
 }
 
 impl Args {
@@ -178,11 +177,7 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let bus_cfg = args
-        .bus_prefix
-        .as_deref()
-        .map(BusConfig::with_prefix)
-        .unwrap_or_else(BusConfig::from_env);
+    let bus_cfg = args.bus.bus_config();
     let bus = match Bus::open("sim", &bus_cfg) {
         Ok(b) => b,
         Err(e) => {
@@ -205,7 +200,7 @@ fn main() -> ExitCode {
         }
     };
     runner.set_error_byte_fault(args.fault_error_byte);
-    if let Some(p) = args.rt_priority {
+    if let Some(p) = args.rt.rt_priority {
         // Not fatal: the sim still runs, with overruns counted.
         match artemis_bus::set_realtime_priority(p) {
             Ok(()) => eprintln!("artemis-sim: running at SCHED_FIFO priority {p}"),

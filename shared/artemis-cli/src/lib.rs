@@ -1,0 +1,65 @@
+//! Command-line options that several binaries share, defined once so that every process
+//! spells, documents and checks them the same way. A binary adds them to its own clap
+//! struct with `#[command(flatten)]`.
+
+use artemis_bus::BusConfig;
+
+/// Which bus the process joins (every process of one set uses the same prefix).
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct BusArgs {
+    /// iceoryx2 service prefix (default: $ARTEMIS_IOX_PREFIX, else `artemis_`).
+    #[arg(long, value_name = "PREFIX")]
+    pub bus_prefix: Option<String>,
+}
+
+impl BusArgs {
+    /// The bus configuration: the option, else the environment, else the default prefix.
+    pub fn bus_config(&self) -> BusConfig {
+        self.bus_prefix
+            .as_deref()
+            .map(BusConfig::with_prefix)
+            .unwrap_or_else(BusConfig::from_env)
+    }
+}
+
+/// Real-time scheduling of a process's time-critical thread.
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct RtArgs {
+    /// SCHED_FIFO priority (1..=99) of the time-critical thread [default: normal scheduling].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
+    pub rt_priority: Option<i32>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    struct Both {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        rt: RtArgs,
+        #[arg(long)]
+        other: bool,
+    }
+
+    #[test]
+    fn shared_options_parse_in_any_order_and_bad_priorities_name_the_option() {
+        let a = Both::try_parse_from(["x", "--rt-priority", "10", "--other", "--bus-prefix", "p_"])
+            .unwrap();
+        assert_eq!(a.bus.bus_prefix.as_deref(), Some("p_"));
+        assert_eq!(a.bus.bus_config().prefix, "p_");
+        assert_eq!(a.rt.rt_priority, Some(10));
+        assert!(a.other);
+        for bad in ["0", "100", "-3", "high"] {
+            let e = Both::try_parse_from(["x", "--rt-priority", bad]).unwrap_err();
+            assert_eq!(e.exit_code(), 2);
+            assert!(e.to_string().contains("--rt-priority"), "{e}");
+        }
+        let none = Both::try_parse_from(["x"]).unwrap();
+        assert_eq!(none.bus, BusArgs::default());
+        assert_eq!(none.rt.rt_priority, None);
+    }
+}
