@@ -36,6 +36,8 @@ struct Shared {
     upper_report: CycleReport,
     upper_stats: bear::BusStats,
     upper_error: Option<String>,
+    /// Set by the upper thread as it stops: (confirmed in damping, actuators).
+    upper_damped: Option<(usize, usize)>,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ! {
@@ -95,9 +97,10 @@ fn main() {
         upper_report: CycleReport::default(),
         upper_stats: bear::BusStats::default(),
         upper_error: None,
+        upper_damped: None,
     }));
     let stop = Arc::new(AtomicBool::new(false));
-    let upper_thread = upper.map(|mut r| {
+    let mut upper_thread = upper.map(|mut r| {
         let (shared, stop) = (shared.clone(), stop.clone());
         std::thread::Builder::new()
             .name("chain-upper".into())
@@ -133,7 +136,11 @@ fn main() {
                         None => next = Instant::now(),
                     }
                 }
-                r.damp_all();
+                let damped = r.damp_all_confirmed();
+                shared
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .upper_damped = Some(damped);
             })
             .unwrap_or_else(|e| fail(format!("cannot start the upper-chain thread: {e}")))
     });
@@ -171,8 +178,15 @@ fn main() {
             (s.upper_report, s.upper_error.clone())
         };
         if let Some(e) = upper_err {
+            // The lower chain may be mid-command: damp it and read it back before exiting.
             stop.store(true, Ordering::Relaxed);
-            fail(format!("upper chain: {e}"));
+            let (ok, n) = lower.as_mut().map_or((0, 0), |r| r.damp_all_confirmed());
+            if let Some(t) = upper_thread.take() {
+                let _ = t.join();
+            }
+            fail(format!(
+                "upper chain lost: {e}; lower chain damped, {ok} of {n} actuators confirmed"
+            ));
         }
         let actuator = if lower_report.worst_missed.max(upper_report.worst_missed)
             > cfg.defence.max_missed_cycles
@@ -192,8 +206,19 @@ fn main() {
             match r.cycle(d.mode, &cmd, &mut state) {
                 Ok(rep) => lower_report = rep,
                 Err(e) => {
+                    // The upper thread damps its chain and reads it back when it stops.
                     stop.store(true, Ordering::Relaxed);
-                    fail(format!("lower chain: {e}"));
+                    if let Some(t) = upper_thread.take() {
+                        let _ = t.join();
+                    }
+                    let (ok, n) = shared
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .upper_damped
+                        .unwrap_or((0, 0));
+                    fail(format!(
+                        "lower chain lost: {e}; upper chain damped, {ok} of {n} actuators confirmed"
+                    ));
                 }
             }
         }

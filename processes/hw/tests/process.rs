@@ -299,3 +299,76 @@ fn restart_after_a_watchdog_trip_clears_it_at_bring_up() {
         "{err}"
     );
 }
+
+/// Fresh commands and an OK heartbeat for the hardware process, published on every call.
+struct Operator {
+    sub: artemis_bus::Subscriber<JointState>,
+    cmd_pub: artemis_bus::Publisher<JointCommand>,
+    safe_pub: artemis_bus::Publisher<SafetyStatus>,
+    cmd: JointCommand,
+    safe: SafetyStatus,
+    seq: u64,
+}
+
+impl Operator {
+    fn new(bus: &Bus) -> Operator {
+        let mut cmd = JointCommand::default();
+        cmd.set_mode(CommandMode::Command);
+        cmd.kp = [50.0; 20];
+        cmd.kd = [2.0; 20];
+        let mut safe = SafetyStatus::default();
+        safe.set_state(SafetyState::Ok);
+        Operator {
+            sub: bus.subscriber::<JointState>().unwrap(),
+            cmd_pub: bus.publisher::<JointCommand>().unwrap(),
+            safe_pub: bus.publisher::<SafetyStatus>().unwrap(),
+            cmd,
+            safe,
+            seq: 0,
+        }
+    }
+
+    fn publish(&mut self) {
+        if let Ok(Some(s)) = self.sub.latest() {
+            self.seq = s.header.seq;
+        }
+        self.cmd.source_seq = self.seq;
+        self.safe.tick = self.seq;
+        self.cmd_pub.publish(&self.cmd).unwrap();
+        self.safe_pub.publish(&self.safe).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+#[test]
+fn losing_one_chain_damps_the_other_while_commands_stay_fresh() {
+    for lost in ["upper", "lower"] {
+        let mut r = rig(&format!("chainloss-{lost}"));
+        let child = start(&r);
+        let bus = Bus::open("hw_test", &r.prefix).unwrap();
+        let mut op = Operator::new(&bus);
+        wait_for("both chains enabled", Duration::from_secs(20), || {
+            op.publish();
+            (1..=10).all(|id| torque_enable(&r.lower, id) == 1)
+                && (1..=10).all(|id| torque_enable(&r.upper, id) == 1)
+        });
+        // The lost chain's adapter goes away mid-run (its emulator stops answering and closes
+        // its pty). Commands and heartbeat stay fresh, so only the loss can damp the survivor.
+        let survivor = if lost == "upper" {
+            r.upper.stop();
+            &r.lower
+        } else {
+            r.lower.stop();
+            &r.upper
+        };
+        wait_for(
+            "the surviving chain in damping",
+            Duration::from_secs(5),
+            || {
+                op.publish();
+                (1..=10).all(|id| torque_enable(survivor, id) == 3)
+            },
+        );
+        stop(child);
+    }
+}

@@ -333,6 +333,26 @@ impl<T: Transport> ChainRunner<T> {
         }
     }
 
+    /// [`ChainRunner::damp_all`], then reads each actuator's torque-enable register back:
+    /// `(confirmed in damping, actuators)`. The path when the other chain is lost, so the
+    /// process can say whether this chain is safe before it exits.
+    pub fn damp_all_confirmed(&mut self) -> (usize, usize) {
+        self.damp_all();
+        let mut confirmed = 0;
+        for j in &self.joints {
+            let mut out = [RegValue::U32(0)];
+            if self
+                .bus
+                .read_status(j.id, &[StatusReg::TorqueEnable], &mut out)
+                .is_ok()
+                && out[0] == RegValue::U32(TorqueEnable::Damping as u32)
+            {
+                confirmed += 1;
+            }
+        }
+        (confirmed, self.joints.len())
+    }
+
     /// Canonical indices of this chain's joints.
     pub fn joint_indices(&self) -> impl Iterator<Item = usize> + '_ {
         self.joints.iter().map(|j| j.index)
