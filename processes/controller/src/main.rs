@@ -36,17 +36,12 @@ use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, monotonic_ns};
 use artemis_control::{
-    Controller, ControllerConfig, EstimatorSensors, FsmInputs, JointCommandOut, Plan, PlanInput,
-    Planner, TickInputs,
+    Controller, ControllerConfig, JointCommandOut, Plan, PlanInput, Planner, inputs as rules,
 };
 use artemis_model::Model;
 use artemis_msgs::{
-    ControllerStatus, ImuSample, JointCommand, JointState, ModeRequest, OperatorCommand,
-    SafetyState, SafetyStatus,
+    ControllerStatus, ImuSample, JointCommand, JointState, OperatorCommand, SafetyStatus,
 };
-
-/// Safety is trusted only while its newest status is at most this many joint-state ticks old.
-const SAFETY_FRESH_TICKS: u64 = 20;
 
 /// The controller interface process: one controller tick per joint state (1 kHz), estimation
 /// and the whole-body controller at 500 Hz on a second thread.
@@ -311,31 +306,22 @@ fn run() -> Result<(), String> {
         // before joint state k (the sim waits for it) while status k races with this read, so
         // only earlier ticks make the input the same in every run and in `artemis-replay`.
         // (In real time this costs at most one tick of staleness.)
+        // The rules are `artemis_control::inputs` (shared with artemis-replay); what races
+        // with this read (safety status k, a command stamped after joint state k) is held for
+        // the next tick.
         let k = js.header.seq;
-        if let Some(s) = held_safety.take_if(|s| s.tick < k) {
+        if let Some(s) = held_safety.take_if(|s| rules::safety_usable(s.tick, k)) {
             safety = Some(s);
         }
         while let Ok(Some(s)) = safety_sub.receive() {
-            if s.tick < k {
+            if rules::safety_usable(s.tick, k) {
                 safety = Some(s);
             } else {
                 held_safety = Some(s);
             }
         }
-        let mut fsm = FsmInputs {
-            safety_ok: false,
-            request: None,
-            rearm: false,
-            balance_ready: false,
-            walk_ready: false,
-            walk_stopped: false,
-        };
-        // Operator commands stamped before this tick's joint state; a later one waits for the
-        // next tick (for the same reason: it may or may not have arrived by now).
         while let Ok(Some(op)) = op_sub.receive() {
-            // The service history replays the last operator command to a late joiner; a re-arm
-            // or request from before we started is not meant for this controller.
-            if op.header.stamp_ns < started_ns {
+            if rules::operator_due(op.header.stamp_ns, 0, started_ns).is_none() {
                 continue;
             }
             if held_ops.len() == held_ops.capacity() {
@@ -345,41 +331,22 @@ fn run() -> Result<(), String> {
         }
         let due = held_ops
             .iter()
-            .take_while(|op| op.header.stamp_ns < js.header.stamp_ns)
+            .take_while(|op| {
+                rules::operator_due(op.header.stamp_ns, js.header.stamp_ns, started_ns)
+                    == Some(true)
+            })
             .count();
-        let mut operator = None;
+        let mut tick_op = rules::TickOperator::default();
         for op in held_ops.drain(..due) {
-            match op.mode_request() {
-                Ok(ModeRequest::None) => {}
-                Ok(r) => fsm.request = Some(r),
-                Err(e) => eprintln!(
-                    "artemis-controller: ignoring operator command {}: {e}",
+            if let Err(e) = tick_op.apply(&op) {
+                eprintln!(
+                    "artemis-controller: ignoring the mode of operator command {}: {e}",
                     op.header.seq
-                ),
+                );
             }
-            fsm.rearm |= op.rearm == 1;
-            operator = Some(op);
         }
-        fsm.safety_ok = safety.is_some_and(|s| {
-            s.state() == Ok(SafetyState::Ok)
-                && js.header.seq.saturating_sub(s.tick) <= SAFETY_FRESH_TICKS
-        });
-        let inputs = TickInputs {
-            time: js.robot_time_ns as f64 * 1e-9,
-            q: js.q,
-            dq: js.dq,
-            base_quat,
-            fsm,
-            sensors: imu_last.map(|imu| EstimatorSensors {
-                tau: js.tau,
-                toe_force: js.toe_force,
-                heel_force: js.heel_force,
-                imu_accel: imu.accel,
-                imu_gyro: imu.gyro,
-                imu_time_ns: imu.robot_time_ns,
-            }),
-            operator,
-        };
+        let inputs =
+            rules::tick_inputs(&js, imu_last.as_ref(), base_quat, safety.as_ref(), tick_op);
         if let Some(pi) = controller.begin(&inputs) {
             // A plan still unclaimed in the slot means the planner is behind: this step is
             // dropped and counted, the interface goes on with the newest plan it has.

@@ -20,6 +20,7 @@ pub mod balance;
 pub mod compensation;
 pub mod config;
 pub mod fsm;
+pub mod inputs;
 pub mod operator;
 mod reference;
 pub mod stand;

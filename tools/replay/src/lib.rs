@@ -4,7 +4,8 @@
 //! The controller process, per joint state k, reads the newest IMU sample (finite quaternion),
 //! the newest safety status of an earlier tick (`tick < k`) and the operator commands stamped
 //! before joint state k that it has not applied yet, then publishes the command with
-//! `source_seq = k`. In lockstep the sim publishes the IMU sample of a tick before its joint
+//! `source_seq = k`. Those rules and the assembly of the tick's inputs are one module,
+//! [`artemis_control::inputs`], which the process and this replay both call. In lockstep the sim publishes the IMU sample of a tick before its joint
 //! state, safety status k − 1 before joint state k (it waits for it), and an operator command
 //! stamped before joint state k has arrived when the controller reads it, so these rules give
 //! exactly what the controller saw, whatever the processes' timing (safety status k and an
@@ -17,18 +18,15 @@
 //! runs an input can arrive between the controller's read and its publish; such ticks show up
 //! as differences.
 
-use artemis_control::{
-    Controller, EstimatorSensors, FsmInputs, JointCommandOut, ModeRequest, TickInputs,
-};
+use artemis_control::{Controller, JointCommandOut, inputs as rules};
 use artemis_log::encode::topic;
 use artemis_log::read::LogFile;
 use artemis_msgs::{ImuSample, JointCommand, JointState, N_JOINTS, OperatorCommand, SafetyStatus};
 use serde_json::Value;
 use std::collections::HashMap;
 
-/// Safety statuses older than this many ticks count as stale (the controller process's
-/// `SAFETY_FRESH_TICKS`).
-pub const SAFETY_FRESH_TICKS: u64 = 20;
+/// Safety statuses older than this many ticks count as stale (the controller process's rule).
+pub use artemis_control::inputs::SAFETY_FRESH_TICKS;
 
 /// Errors of [`replay`].
 #[derive(Debug, thiserror::Error)]
@@ -181,17 +179,8 @@ pub fn replay(
         ..ReplayReport::default()
     };
     let mut base_quat = [0.0, 0.0, 0.0, 1.0];
-    let mut imu_last: Option<&Value> = None;
-    let mut safety_last: Option<(u64, u64)> = None; // (state, tick)
-    let mut fsm = FsmInputs {
-        safety_ok: false,
-        request: None,
-        rearm: false,
-        balance_ready: false,
-        walk_ready: false,
-        walk_stopped: false,
-    };
-    let mut operator: Option<OperatorCommand> = None;
+    let mut imu_last: Option<ImuSample> = None;
+    let mut safety_last: Option<SafetyStatus> = None;
     let mut out = JointCommandOut::default();
     for (_, _, ev) in evs {
         match ev {
@@ -199,7 +188,7 @@ pub fn replay(
                 let q: [f64; 4] = arr(&v["quat"]);
                 if q.iter().all(|x| x.is_finite()) {
                     base_quat = q;
-                    imu_last = Some(v);
+                    imu_last = Some(imu_from_json(v));
                 }
             }
             Ev::Cmd(c) => {
@@ -209,56 +198,36 @@ pub fn replay(
                     continue;
                 };
                 while let Some(&(tick, state)) = safety.get(next_safety)
-                    && tick < k
+                    && rules::safety_usable(tick, k)
                 {
-                    safety_last = Some((state, tick));
+                    safety_last = Some(SafetyStatus {
+                        tick,
+                        state: state as u8,
+                        ..SafetyStatus::default()
+                    });
                     next_safety += 1;
                 }
                 let js_stamp = u(j, "stamp_ns");
-                while let Some(v) = ops.get(next_op)
-                    && u(v, "stamp_ns") < js_stamp
-                {
+                let mut tick_op = rules::TickOperator::default();
+                while let Some(v) = ops.get(next_op) {
+                    match rules::operator_due(u(v, "stamp_ns"), js_stamp, first_js_stamp) {
+                        Some(false) => break,
+                        Some(true) => {
+                            // A bad mode byte is ignored, as the process does.
+                            let _ = tick_op.apply(&operator_from_json(v));
+                        }
+                        None => {}
+                    }
                     next_op += 1;
-                    if u(v, "stamp_ns") < first_js_stamp {
-                        continue;
-                    }
-                    if let Ok(m) = ModeRequest::try_from(u(v, "mode_request") as u8)
-                        && m != ModeRequest::None
-                    {
-                        fsm.request = Some(m);
-                    }
-                    fsm.rearm |= u(v, "rearm") == 1;
-                    operator = Some(operator_from_json(v));
                 }
-                fsm.safety_ok = safety_last.is_some_and(|(state, tick)| {
-                    state == 0 && k.saturating_sub(tick) <= SAFETY_FRESH_TICKS
-                });
-                let inputs = TickInputs {
-                    time: u(j, "robot_time_ns") as f64 * 1e-9,
-                    q: arr(&j["q"]),
-                    dq: arr(&j["dq"]),
+                let inputs = rules::tick_inputs(
+                    &joint_state_from_json(k, j),
+                    imu_last.as_ref(),
                     base_quat,
-                    fsm,
-                    sensors: imu_last.map(|i| EstimatorSensors {
-                        tau: arr(&j["tau"]),
-                        toe_force: arr(&j["toe_force"]),
-                        heel_force: arr(&j["heel_force"]),
-                        imu_accel: arr(&i["accel"]),
-                        imu_gyro: arr(&i["gyro"]),
-                        imu_time_ns: u(i, "robot_time_ns"),
-                    }),
-                    operator,
-                };
+                    safety_last.as_ref(),
+                    tick_op,
+                );
                 controller.tick(&inputs, &mut out);
-                fsm = FsmInputs {
-                    safety_ok: false,
-                    request: None,
-                    rearm: false,
-                    balance_ready: false,
-                    walk_ready: false,
-                    walk_stopped: false,
-                };
-                operator = None;
                 r.ticks += 1;
                 let ours: [&[f64; N_JOINTS]; 5] =
                     [&out.q_des, &out.dq_des, &out.tau_ff, &out.kp, &out.kd];
@@ -296,6 +265,31 @@ pub fn replay(
 }
 
 /// The operator command as the log's JSON encoder wrote it.
+fn joint_state_from_json(seq: u64, v: &Value) -> JointState {
+    let mut js = JointState {
+        robot_time_ns: u(v, "robot_time_ns"),
+        q: arr(&v["q"]),
+        dq: arr(&v["dq"]),
+        tau: arr(&v["tau"]),
+        toe_force: arr(&v["toe_force"]),
+        heel_force: arr(&v["heel_force"]),
+        ..JointState::default()
+    };
+    js.header.seq = seq;
+    js.header.stamp_ns = u(v, "stamp_ns");
+    js
+}
+
+fn imu_from_json(v: &Value) -> ImuSample {
+    ImuSample {
+        quat: arr(&v["quat"]),
+        accel: arr(&v["accel"]),
+        gyro: arr(&v["gyro"]),
+        robot_time_ns: u(v, "robot_time_ns"),
+        ..ImuSample::default()
+    }
+}
+
 fn operator_from_json(v: &Value) -> OperatorCommand {
     let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     OperatorCommand {

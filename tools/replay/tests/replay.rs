@@ -3,14 +3,12 @@
 //! command is found at its tick.
 #![allow(clippy::field_reassign_with_default)]
 
-use artemis_control::{
-    Controller, ControllerConfig, EstimatorSensors, FsmInputs, JointCommandOut, TickInputs,
-};
+use artemis_control::{Controller, ControllerConfig, JointCommandOut, inputs as rules};
 use artemis_log::{LogWriter, WriterOptions};
 use artemis_msgs::{
     ImuSample, JointCommand, JointState, ModeRequest, OperatorCommand, SafetyStatus,
 };
-use artemis_replay::{SAFETY_FRESH_TICKS, replay};
+use artemis_replay::replay;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -75,32 +73,19 @@ fn record(path: &Path, n: u64, perturb: Option<u64>) {
         js.toe_force = [100.0, 100.0];
         js.heel_force = [80.0, 80.0];
         w.joint_state(&js).unwrap();
-        // The controller process's input assembly.
-        let fsm = FsmInputs {
-            safety_ok: safety
-                .is_some_and(|s| s.state == 0 && k.saturating_sub(s.tick) <= SAFETY_FRESH_TICKS),
-            request: op.and_then(|o| o.mode_request().ok()),
-            rearm: false,
-            balance_ready: false,
-            walk_ready: false,
-            walk_stopped: false,
-        };
-        let inputs = TickInputs {
-            time: js.robot_time_ns as f64 * 1e-9,
-            q: js.q,
-            dq: js.dq,
-            base_quat: imu_last.map_or([0.0, 0.0, 0.0, 1.0], |i| i.quat),
-            fsm,
-            sensors: imu_last.map(|imu| EstimatorSensors {
-                tau: js.tau,
-                toe_force: js.toe_force,
-                heel_force: js.heel_force,
-                imu_accel: imu.accel,
-                imu_gyro: imu.gyro,
-                imu_time_ns: imu.robot_time_ns,
-            }),
-            operator: op,
-        };
+        // The controller process's input assembly (the operator command was stamped before
+        // this joint state, safety status k − 1 is the newest usable one).
+        let mut tick_op = rules::TickOperator::default();
+        if let Some(o) = &op {
+            tick_op.apply(o).unwrap();
+        }
+        let inputs = rules::tick_inputs(
+            &js,
+            imu_last.as_ref(),
+            imu_last.map_or([0.0, 0.0, 0.0, 1.0], |i| i.quat),
+            safety.as_ref(),
+            tick_op,
+        );
         c.tick(&inputs, &mut out);
         let mut cmd = JointCommand::default();
         cmd.header.seq = k;
