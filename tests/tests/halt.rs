@@ -9,12 +9,25 @@ use nix::sys::signal::Signal;
 
 const TIMEOUT: Duration = Duration::from_secs(120);
 
-/// Runs to tick `fault_at`, calls `fault`, runs to tick `end`; returns what was seen.
+/// Runs to tick `fault_at`, calls `fault`, runs to tick `end`; returns what was seen. The sim
+/// stops at `end`.
 fn run_with_fault(
     tag: &str,
     controller_args: &[&str],
     fault_at: u64,
     end: u64,
+    fault: impl FnOnce(&mut Stack),
+) -> (Stack, Record) {
+    run_with_fault_sim_to(tag, controller_args, fault_at, end, end, fault)
+}
+
+/// [`run_with_fault`] with the sim running on to `sim_ticks` (≥ `end`), for tests that go on.
+fn run_with_fault_sim_to(
+    tag: &str,
+    controller_args: &[&str],
+    fault_at: u64,
+    end: u64,
+    sim_ticks: u64,
     fault: impl FnOnce(&mut Stack),
 ) -> (Stack, Record) {
     let mut s = Stack::new(tag);
@@ -27,8 +40,8 @@ fn run_with_fault(
     let mut ctl = vec!["--lockstep"];
     ctl.extend_from_slice(controller_args);
     s.spawn("controller", "artemis-controller", &ctl);
-    let end_s = end.to_string();
-    s.spawn("sim", "artemis-sim", &["--lockstep", "--max-ticks", &end_s]);
+    let sim_s = sim_ticks.to_string();
+    s.spawn("sim", "artemis-sim", &["--lockstep", "--max-ticks", &sim_s]);
     let mut rec = Record::default();
     assert!(
         s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= fault_at)
@@ -98,19 +111,96 @@ fn sigkill_of_the_controller_halts_within_3_ticks_and_the_sim_damps() {
 
 #[test]
 fn sigstop_of_the_controller_halts_within_3_ticks_and_the_sim_damps() {
-    let (mut s, rec) = run_with_fault("stop", &[], 2000, 3000, |s| {
+    let (mut s, mut rec) = run_with_fault_sim_to("stop", &[], 2000, 3000, 6000, |s| {
         s.signal("controller", Signal::SIGSTOP)
     });
     assert_halts_within_3_ticks(&s, &rec, "SIGSTOP");
+    let trip = *first_trip(&rec).unwrap();
+
     // A hung controller that resumes is still alive (a stray signal must not kill it) and
-    // cannot clear the latch by itself.
+    // cannot clear the latch by itself: only an operator re-arm does (Section 3.1.4).
     s.signal("controller", Signal::SIGCONT);
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    let resumed_from = rec.controller.len();
+    assert!(
+        s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= 4000)
+            .is_some(),
+        "no tick 4000: {}",
+        s.log("sim")
+    );
     assert_eq!(
-        s.wait_exit("controller", std::time::Duration::from_millis(10)),
+        s.wait_exit("controller", Duration::from_millis(10)),
         None,
         "{}",
         s.log("controller")
+    );
+    // Without this the latch check below would hold for a controller that never ran again.
+    let resumed: Vec<_> = rec.controller[resumed_from..]
+        .iter()
+        .filter(|c| c.tick > 3000)
+        .collect();
+    assert!(
+        !resumed.is_empty(),
+        "the resumed controller published nothing: {}",
+        s.log("controller")
+    );
+    let after_trip: Vec<_> = rec
+        .safety
+        .iter()
+        .filter(|st| st.tick > trip.trip_tick)
+        .collect();
+    assert!(
+        after_trip.iter().any(|st| st.tick >= 4000),
+        "no safety status up to tick 4000"
+    );
+    if let Some(st) = after_trip
+        .iter()
+        .find(|st| st.state() != Ok(SafetyState::HaltDamping) || st.trip_tick != trip.trip_tick)
+    {
+        panic!(
+            "the latch did not hold after the controller resumed: tick {} state {:?} trip tick {}\n{}",
+            st.tick,
+            st.state(),
+            st.trip_tick,
+            s.log("safety")
+        );
+    }
+    assert!(
+        applied_after(&rec, trip.trip_tick, AppliedMode::SafetyDamping),
+        "the sim stopped damping before a re-arm: {}",
+        s.log("sim")
+    );
+
+    // The explicit re-arm (one operator sample with rearm = 1) clears it, and the sim stops
+    // applying safety damping.
+    let mut op = s
+        .bus
+        .publisher::<artemis_msgs::OperatorCommand>()
+        .expect("operator publisher");
+    let mut cmd = artemis_msgs::OperatorCommand {
+        rearm: 1,
+        ..Default::default()
+    };
+    cmd.header.seq = 1;
+    cmd.header.stamp_ns = artemis_bus::monotonic_ns();
+    op.publish(&cmd).expect("re-arm");
+    let rearmed_from = rec.safety.len();
+    let ok = s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= 6000);
+    assert!(ok.is_some(), "no tick 6000: {}", s.log("sim"));
+    let rearm = rec.safety[rearmed_from..]
+        .iter()
+        .find(|st| st.state() == Ok(SafetyState::Ok))
+        .unwrap_or_else(|| panic!("the re-arm did not clear the latch: {}", s.log("safety")));
+    assert!(
+        rec.truth
+            .iter()
+            .any(|t| t.header.seq > rearm.tick + 1
+                && t.applied_mode() != Ok(AppliedMode::SafetyDamping)),
+        "the sim kept safety damping after the re-arm: {}",
+        s.log("sim")
+    );
+    eprintln!(
+        "SIGSTOP: tripped at {}, latched through tick 4000, re-armed at {}",
+        trip.trip_tick, rearm.tick
     );
 }
 
