@@ -161,7 +161,8 @@ fn actuator_fault_byte_halts_naming_the_joint() {
 
 #[test]
 fn actuator_warning_byte_does_not_halt() {
-    // 0x03: communication + overheat warnings clear themselves and must not halt the robot.
+    // 0x03: communication + overheat warnings clear themselves and must not halt the robot
+    // (protocols.md 1.7).
     let (s, rec) = run(
         "warnbyte",
         &[],
@@ -172,6 +173,34 @@ fn actuator_warning_byte_does_not_halt() {
         first_trip(&rec).is_none(),
         "warning byte tripped: {}",
         s.log("safety")
+    );
+    // Not tripping proves nothing unless safety saw the byte: it logs each joint's warnings.
+    let log = s.log("safety");
+    let line = log
+        .lines()
+        .find(|l| l.contains("actuator warning left_knee_pitch 0x03"))
+        .unwrap_or_else(|| panic!("safety did not report the warning:\n{log}"));
+    let tick: u64 = line
+        .split("tick ")
+        .nth(1)
+        .and_then(|t| t.split(':').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no tick in {line:?}"));
+    assert!(
+        (FAULT_AT..FAULT_AT + 10).contains(&tick),
+        "warning reported at tick {tick}, injected from {FAULT_AT}"
+    );
+    assert_eq!(
+        log.matches("actuator warning").count(),
+        1,
+        "only the injected warning, once: {log}"
+    );
+    // Safety kept judging ticks after the warning (its status went on, still OK).
+    assert!(
+        rec.safety
+            .iter()
+            .any(|st| st.tick > tick + 500 && st.state() == Ok(SafetyState::Ok)),
+        "no OK safety status after the warning"
     );
 }
 

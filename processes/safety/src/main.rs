@@ -153,6 +153,7 @@ fn run() -> Result<(), String> {
     let mut reason = [0u8; 64];
     let mut heartbeat = 0u64;
     let mut started_latch_done = false;
+    let mut warnings = wire::WarningLog::new();
     eprintln!(
         "artemis-safety: {} checks ({}), {pair_count} self-collision pairs, {} mode, limits from {}, thresholds {}",
         suite.check_names().count(),
@@ -248,6 +249,25 @@ fn run() -> Result<(), String> {
                 }
             }
             if let Some(js) = &js {
+                warnings.update(&js.error, |j, bits, last| {
+                    let name = artemis_safety::JOINT_NAMES[j];
+                    let more = if last {
+                        "; further changes of this joint not logged"
+                    } else {
+                        ""
+                    };
+                    if bits == 0 {
+                        eprintln!(
+                            "artemis-safety: tick {}: actuator warning {name} cleared{more}",
+                            js.header.seq
+                        );
+                    } else {
+                        eprintln!(
+                            "artemis-safety: tick {}: actuator warning {name} 0x{bits:02x} (self-clearing, no halt){more}",
+                            js.header.seq
+                        );
+                    }
+                });
                 let restarts = tracker.stream_restarts();
                 tracker.on_joint_state(js.header.seq, now, &wire::joint_state(js));
                 if tracker.stream_restarts() != restarts {

@@ -4,8 +4,10 @@ use artemis_msgs::{
     CommandMode as WireMode, FsmState, ImuSample, JointCommand, JointState, NO_JOINT, SafetyState,
     SafetyStatus,
 };
+use artemis_safety::checks::{NO_REPLY, WARNING_MASK};
 use artemis_safety::{
-    Behaviour, CommandMode, CommandView, ImuView, JointStateView, LatchState, Subject, Trip,
+    Behaviour, CommandMode, CommandView, ImuView, JointStateView, LatchState, N_JOINTS, Subject,
+    Trip,
 };
 use core::fmt::Write;
 
@@ -109,6 +111,43 @@ pub fn reason(trip: &Trip, links: &[String], out: &mut [u8; 64]) {
     }
 }
 
+/// Changes of a joint's warning bits that are logged; later ones are not (a flickering
+/// communication warning must not flood the log).
+pub const WARNING_LOG_LIMIT: u32 = 20;
+
+/// The actuator warning bits (communication, overheat: self-clearing, not a trip; protocols.md
+/// 1.7) last logged per joint, so the log shows that safety saw a warning and when it cleared.
+pub struct WarningLog {
+    last: [u8; N_JOINTS],
+    logged: [u32; N_JOINTS],
+}
+
+impl WarningLog {
+    pub fn new() -> Self {
+        WarningLog {
+            last: [0; N_JOINTS],
+            logged: [0; N_JOINTS],
+        }
+    }
+
+    /// Calls `f(joint, bits, last)` for each joint whose warning bits differ from the last
+    /// logged (`bits` 0 = cleared; `last` = the final change logged for this joint). A tick
+    /// without a reply (`NO_REPLY`) says nothing about warnings and changes nothing.
+    pub fn update(&mut self, error: &[u8; N_JOINTS], mut f: impl FnMut(usize, u8, bool)) {
+        for (j, &e) in error.iter().enumerate() {
+            let bits = e & WARNING_MASK;
+            if e & NO_REPLY != 0 || bits == self.last[j] {
+                continue;
+            }
+            self.last[j] = bits;
+            if self.logged[j] < WARNING_LOG_LIMIT {
+                self.logged[j] += 1;
+                f(j, bits, self.logged[j] == WARNING_LOG_LIMIT);
+            }
+        }
+    }
+}
+
 /// Fills the status message from the latch (the header is stamped by the publisher).
 pub fn status(
     out: &mut SafetyStatus,
@@ -154,6 +193,35 @@ pub fn status(
 mod tests {
     use super::*;
     use artemis_safety::{Quantity, Rule};
+
+    #[test]
+    fn warnings_are_logged_on_change_only_and_bounded() {
+        let mut w = WarningLog::new();
+        let mut seen = vec![];
+        let mut e = [0u8; N_JOINTS];
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        assert!(seen.is_empty(), "no warning, nothing logged");
+        e[3] = 0x03;
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        assert_eq!(seen, [(3, 0x03, false)], "a held warning is logged once");
+        // A missing reply and fault bits do not change what is known about warnings.
+        e[3] = NO_REPLY;
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        e[3] = 0x13;
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        assert_eq!(seen.len(), 1);
+        e[3] = 0;
+        w.update(&e, |j, b, l| seen.push((j, b, l)));
+        assert_eq!(seen[1], (3, 0, false), "clearing is logged");
+        seen.clear();
+        for i in 0..100 {
+            e[5] = (i % 2) as u8;
+            w.update(&e, |j, b, l| seen.push((j, b, l)));
+        }
+        assert_eq!(seen.len(), WARNING_LOG_LIMIT as usize);
+        assert!(seen.last().unwrap().2, "the last logged change says so");
+    }
 
     fn text(t: &Trip) -> String {
         let mut b = [0u8; 64];
