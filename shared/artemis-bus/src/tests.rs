@@ -144,15 +144,32 @@ fn samples_with_foreign_header_tag_are_dropped_and_counted() {
     );
 }
 
+/// CPU time used by the calling thread so far.
+fn thread_cpu_time() -> Duration {
+    use nix::sys::resource::{UsageWho, getrusage};
+    let u = getrusage(UsageWho::RUSAGE_THREAD).unwrap();
+    let us = |t: nix::sys::time::TimeVal| t.tv_sec() as u64 * 1_000_000 + t.tv_usec() as u64;
+    Duration::from_micros(us(u.user_time()) + us(u.system_time()))
+}
+
 #[test]
 fn wakeup_times_out_without_busy_waiting() {
     let cfg = BusConfig::unique_for_test("to");
     let bus = Bus::open("to_node", &cfg).unwrap();
     let w = bus.wakeup::<JointState>().unwrap();
+    let cpu0 = thread_cpu_time();
     let t0 = Instant::now();
-    assert_eq!(w.wait_timeout(Duration::from_millis(30)).unwrap(), 0);
+    assert_eq!(w.wait_timeout(Duration::from_millis(100)).unwrap(), 0);
     let dt = t0.elapsed();
-    assert!(dt >= Duration::from_millis(25), "{dt:?}");
+    let cpu = thread_cpu_time() - cpu0;
+    assert!(dt >= Duration::from_millis(95), "{dt:?}");
+    // A busy wait burns CPU for the whole wait; a blocking one only at its ends. Load on the
+    // machine lengthens the wall time, never this thread's CPU time.
+    eprintln!("waited {dt:?} using {cpu:?} of CPU");
+    assert!(
+        cpu.as_secs_f64() < 0.2 * dt.as_secs_f64(),
+        "busy wait: {cpu:?} of CPU in {dt:?}"
+    );
     // Deadline in the past: returns at once.
     assert_eq!(w.wait_until(Instant::now()).unwrap(), 0);
 }
