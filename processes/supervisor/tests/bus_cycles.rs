@@ -2,7 +2,8 @@
 //! re-creates its publisher and is seen publishing (readiness), no dead node survives a cycle,
 //! and after `down` nothing with the test's prefix is left in /dev/shm.
 //!
-//! The peer is this test binary itself, re-run with `ARTEMIS_TEST_PEER=1` (see `peer_process`).
+//! The peer is this test binary itself, re-run with `ARTEMIS_TEST_PEER=1 --ignored` (see
+//! `peer_process`).
 
 use artemis_bus::{Bus, BusConfig};
 use artemis_msgs::ControllerStatus;
@@ -12,7 +13,10 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_artemis");
 
 /// Not a test on its own: with `ARTEMIS_TEST_PEER=1` it is the supervised peer process.
+/// Ignored so that normal runs do not count it as a passing test; the parent selects it with
+/// `--ignored --exact peer_process`.
 #[test]
+#[ignore = "run by the supervisor cycles test as its child process"]
 fn peer_process() {
     if std::env::var_os("ARTEMIS_TEST_PEER").is_none() {
         return;
@@ -48,7 +52,7 @@ fn twenty_kill_restart_cycles_leave_no_dead_nodes_or_stale_shared_memory() {
         r#"
 [[process]]
 name = "peer"
-command = [{exe:?}, "--exact", "peer_process", "--nocapture", "--test-threads=1"]
+command = [{exe:?}, "--ignored", "--exact", "peer_process", "--nocapture", "--test-threads=1"]
 ready = {{ kind = "service", service = "artemis/controller_status", timeout_ms = 10000 }}
 env = {{ ARTEMIS_TEST_PEER = "1" }}
 "#
