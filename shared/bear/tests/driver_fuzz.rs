@@ -3,17 +3,25 @@
 
 use std::collections::VecDeque;
 use std::io;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use bear::packet::encode_status;
 use bear::{BulkCycle, Bus, BusConfig, ErrorByte, RegValue, StatusReg, Transport};
 use proptest::prelude::*;
 
 /// Replies to every send with the next scripted chunk list.
+#[derive(Default)]
 struct Scripted {
     chunks: VecDeque<Vec<u8>>,
     sent: usize,
+    /// Reads that found the line empty and waited out their deadline.
+    idle: usize,
+    reads: usize,
 }
+
+/// More reads than any bounded transaction makes: a driver looping without a deadline fails
+/// here instead of hanging the test.
+const MAX_READS: usize = 100_000;
 
 /// A port whose output buffer never drains.
 struct Congested;
@@ -62,6 +70,11 @@ impl Transport for Scripted {
         Ok(())
     }
     fn recv(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
+        self.reads += 1;
+        assert!(
+            self.reads < MAX_READS,
+            "the driver keeps reading: no deadline"
+        );
         match self.chunks.front_mut() {
             Some(c) => {
                 let n = c.len().min(buf.len());
@@ -74,6 +87,7 @@ impl Transport for Scripted {
             }
             None => {
                 // Nothing more on the line: behave like a real port and wait out the deadline.
+                self.idle += 1;
                 std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
                 Ok(0)
             }
@@ -104,14 +118,17 @@ proptest! {
 
     #[test]
     fn random_line_noise_is_bounded_and_harmless(noise in prop::collection::vec(prop::collection::vec(any::<u8>(), 0..300), 0..6)) {
-        let mut bus = Bus::new(Scripted { chunks: noise.into(), sent: 0 }, cfg());
-        let t0 = Instant::now();
+        let mut bus = Bus::new(Scripted { chunks: noise.into(), ..Scripted::default() }, cfg());
         let mut out = [RegValue::F32(0.0)];
         let _ = bus.read_status(1, &[StatusReg::PresentPosition], &mut out);
         let mut c = BulkCycle::new(&[1, 2, 3], &[StatusReg::PresentPosition], &[StatusReg::GoalIq]).unwrap();
         let _ = bus.bulk(&mut c);
-        // Two attempts of ~1 ms plus one bulk deadline; generous for a loaded machine.
-        prop_assert!(t0.elapsed() < Duration::from_millis(200), "{:?}", t0.elapsed());
+        // Bounded: the configured attempts (read 1 + retries, bulk 1 + bulk_retries), each
+        // ending at its deadline at most once. Wall time is the benches' business.
+        let t = bus.transport_mut();
+        let attempts = 2 + cfg().retries as usize + cfg().bulk_retries as usize;
+        prop_assert!(t.sent <= attempts, "{} sends for {attempts} attempts", t.sent);
+        prop_assert!(t.idle <= t.sent, "{} deadline waits for {} sends", t.idle, t.sent);
     }
 
     #[test]
@@ -119,7 +136,7 @@ proptest! {
         let mut line = pre.clone();
         line.extend(reply(7, v));
         let chunks: VecDeque<Vec<u8>> = line.chunks(split).map(|c| c.to_vec()).collect();
-        let mut bus = Bus::new(Scripted { chunks, sent: 0 }, cfg());
+        let mut bus = Bus::new(Scripted { chunks, ..Scripted::default() }, cfg());
         let mut out = [RegValue::F32(0.0)];
         let e = bus.read_status(7, &[StatusReg::PresentPosition], &mut out).unwrap();
         prop_assert!(e.is_ok());
@@ -137,7 +154,7 @@ proptest! {
             }
             line.extend(r);
         }
-        let mut bus = Bus::new(Scripted { chunks: vec![line].into(), sent: 0 }, cfg());
+        let mut bus = Bus::new(Scripted { chunks: vec![line].into(), ..Scripted::default() }, cfg());
         let mut c = BulkCycle::new(&[1, 2, 3], &[StatusReg::PresentPosition], &[]).unwrap();
         let ok = bus.bulk(&mut c).unwrap();
         prop_assert!(ok >= 2, "ok = {}", ok);
