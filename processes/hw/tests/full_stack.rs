@@ -117,13 +117,15 @@ fn stalled_imu_trips_safety_and_the_hardware_damps() {
         {
             break;
         }
+        // A timeout, not a latency goal: halt latency is asserted in ticks (tests/tests/halt.rs).
         assert!(
-            t_stall.elapsed() < Duration::from_secs(3),
+            t_stall.elapsed() < Duration::from_secs(30),
             "no HALT_DAMPING after the IMU stalled:\n{}",
             rig.logs()
         );
         std::thread::sleep(Duration::from_millis(2));
     }
+    eprintln!("halted {:?} after the IMU stalled", t_stall.elapsed());
     assert!(
         status.reason().to_lowercase().contains("imu"),
         "trip reason: {}",

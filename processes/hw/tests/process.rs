@@ -141,8 +141,16 @@ fn runs_publishes_commands_and_damps_on_stale_inputs() {
     cmd.kd = [4.0; 20];
     let mut safe = SafetyStatus::default();
     safe.set_state(SafetyState::Ok);
+    // Until both chains are enabled and the two joints are at their targets (emulator physics
+    // runs on wall time, so a loaded machine needs longer).
+    let tracking = |last: &JointState| {
+        torque_enable(&r.lower, 1) == 1
+            && torque_enable(&r.upper, 10) == 1
+            && (last.q[0] - 0.2).abs() < 0.03
+            && (last.q[19] + 0.3).abs() < 0.03
+    };
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_millis(1500) {
+    while !tracking(&last) && t0.elapsed() < Duration::from_secs(30) {
         if let Ok(Some(s)) = sub.latest() {
             last = s;
         }
@@ -152,6 +160,7 @@ fn runs_publishes_commands_and_damps_on_stale_inputs() {
         pub_safe.publish(&safe).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
+    eprintln!("tracking after {:?}", t0.elapsed());
     assert_eq!(torque_enable(&r.lower, 1), 1);
     assert_eq!(torque_enable(&r.upper, 10), 1);
     assert!(
@@ -165,10 +174,13 @@ fn runs_publishes_commands_and_damps_on_stale_inputs() {
         last.q[19]
     );
 
-    // Commands and heartbeat stop: within the 20-tick limit plus scheduling, both chains damp.
-    wait_for("fallback damping", Duration::from_millis(500), || {
+    // Commands and heartbeat stop: both chains damp. The 20-tick limit is checked in ticks
+    // (artemis-guard's tests, tests/tests/halt.rs); only the outcome is checked here.
+    let t0 = Instant::now();
+    wait_for("fallback damping", Duration::from_secs(30), || {
         torque_enable(&r.lower, 1) == 3 && torque_enable(&r.upper, 10) == 3
     });
+    eprintln!("damped {:?} after the inputs stopped", t0.elapsed());
 
     // A second hardware process on the same ports is refused.
     let mut second = start(&r);
@@ -211,9 +223,15 @@ fn silent_actuator_while_running_damps_everything_and_is_reported() {
     let mut safe = SafetyStatus::default();
     safe.set_state(SafetyState::Ok);
     let mut last = JointState::default();
-    let mut feed = |secs: f64, last: &mut JointState| {
+    // Feeds fresh commands and heartbeats until `done` holds for the newest joint state (fails
+    // after a generous 30 s: the emulated chains run on wall time).
+    let mut feed = |what: &str, last: &mut JointState, done: &dyn Fn(&JointState) -> bool| {
         let t0 = Instant::now();
-        while t0.elapsed().as_secs_f64() < secs {
+        while !done(last) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "timed out waiting for {what}"
+            );
             if let Ok(Some(s)) = sub.latest() {
                 *last = s;
             }
@@ -224,20 +242,21 @@ fn silent_actuator_while_running_damps_everything_and_is_reported() {
             std::thread::sleep(Duration::from_millis(1));
         }
     };
-    let t0 = Instant::now();
-    while last.header.seq < 10 {
-        assert!(t0.elapsed() < Duration::from_secs(20), "no JointState");
-        feed(0.05, &mut last);
-    }
-    feed(0.5, &mut last);
-    assert_eq!(torque_enable(&r.lower, 4), 1);
+    feed("enabled", &mut last, &|l| {
+        l.header.seq >= 10 && torque_enable(&r.lower, 4) == 1
+    });
     // Actuator 3 (left_hip_pitch) goes silent: after max_missed_cycles (200 in this rig) the
     // process damps every joint although commands and heartbeat stay fresh.
     r.lower.set_faults(Faults {
         missing: vec![3],
         ..Faults::default()
     });
-    feed(1.2, &mut last);
+    let lost_at = Instant::now();
+    feed("damping on the silent actuator", &mut last, &|l| {
+        l.error[2] & artemis_hw::NO_REPLY != 0
+            && torque_enable(&r.lower, 4) == 3
+            && torque_enable(&r.upper, 1) == 3
+    });
     assert_eq!(last.error[2] & artemis_hw::NO_REPLY, artemis_hw::NO_REPLY);
     assert_eq!(last.error[3], 0);
     assert_eq!(torque_enable(&r.lower, 4), 3);
@@ -245,7 +264,9 @@ fn silent_actuator_while_running_damps_everything_and_is_reported() {
     // It answers again, but its own watchdog (50 in hw.toml) tripped while the host was silent
     // to it: it reports bit 3, and the process stays damped on the actuator fault.
     r.lower.set_faults(Faults::default());
-    feed(0.5, &mut last);
+    feed("its reply again", &mut last, &|l| {
+        l.error[2] & artemis_hw::NO_REPLY == 0
+    });
     assert_eq!(
         last.error[2],
         bear::ErrorByte::WATCHDOG_ESTOP,
@@ -254,6 +275,12 @@ fn silent_actuator_while_running_damps_everything_and_is_reported() {
     );
     assert_eq!(torque_enable(&r.lower, 4), 3);
     assert_eq!(torque_enable(&r.upper, 1), 3);
+    // The process reports its fallback counters once a second: run on until one falls after
+    // the loss.
+    feed("a counter report after the loss", &mut last, &|_| {
+        lost_at.elapsed() > Duration::from_millis(1500)
+    });
+    assert_eq!(torque_enable(&r.lower, 4), 3, "damping must hold");
     let _ = nix_kill(&child);
     let mut child = child;
     let (_, err) = wait_exit(&mut child, Duration::from_secs(5));
