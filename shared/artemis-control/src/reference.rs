@@ -34,13 +34,15 @@ impl Generalized {
 
 /// Joint references `q_des`, `q̇_des` integrated from the WBC's `q̈`, leaking toward the
 /// measurement so the PD corrects the model's error over a short horizon and never builds
-/// up; within `max_error` of the measurement and inside the soft limits.
+/// up; within `max_error` of the measurement and inside the soft limits, with `q̇_des` inside
+/// the Appendix C velocity limits (a QP spike at a contact change must not command more).
 #[derive(Debug)]
 pub(crate) struct JointReferences {
     pub q_des: [f64; N_JOINTS],
     pub dq_des: [f64; N_JOINTS],
     lower: [f64; N_JOINTS],
     upper: [f64; N_JOINTS],
+    max_velocity: [f64; N_JOINTS],
     leak: f64,
     max_error: f64,
 }
@@ -51,11 +53,13 @@ impl JointReferences {
         let mut upper = [0.0; N_JOINTS];
         lower.copy_from_slice(&model.lower_limits[..N_JOINTS]);
         upper.copy_from_slice(&model.upper_limits[..N_JOINTS]);
+        let max_velocity = core::array::from_fn(|k| model.velocity_limits[k].abs());
         JointReferences {
             q_des: [0.0; N_JOINTS],
             dq_des: [0.0; N_JOINTS],
             lower,
             upper,
+            max_velocity,
             leak,
             max_error,
         }
@@ -74,6 +78,8 @@ impl JointReferences {
             let a = qdd[6 + k];
             self.dq_des[k] += a * dt;
             self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
+            let v = self.max_velocity[k];
+            self.dq_des[k] = self.dq_des[k].clamp(-v, v);
             self.q_des[k] += self.dq_des[k] * dt + 0.5 * a * dt * dt;
             self.q_des[k] += (q[k] - self.q_des[k]) * leak;
             let e = self.max_error;
@@ -81,5 +87,26 @@ impl JointReferences {
                 .clamp(q[k] - e, q[k] + e)
                 .clamp(self.lower[k], self.upper[k]);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_references_stay_inside_the_appendix_c_limits() {
+        let model = artemis_model::load_default().unwrap();
+        let mut r = JointReferences::new(&model, 0.0, 1.0);
+        let q = [0.5; N_JOINTS];
+        r.start(&q, &[0.0; N_JOINTS]);
+        // A q̈ spike of 1e5 rad/s² for one 2 ms step would ask for 200 rad/s.
+        let mut qdd = vec![0.0; 6 + N_JOINTS];
+        qdd[6 + 3] = 1e5;
+        qdd[6 + 8] = -1e5;
+        r.integrate(&qdd, &q, &[0.0; N_JOINTS], 0.002);
+        assert_eq!(r.dq_des[3], model.velocity_limits[3]);
+        assert_eq!(r.dq_des[8], -model.velocity_limits[8]);
+        assert!(r.dq_des[3] > 0.0 && r.dq_des[0] == 0.0);
     }
 }
