@@ -147,7 +147,7 @@ fn oscillating_command_halts_naming_the_joint() {
 
 #[test]
 fn actuator_fault_byte_halts_naming_the_joint() {
-    // 0x10: joint limit exceeded (a fault bit, protocols.md 1.7).
+    // 0x10: joint limit exceeded (a fault bit, docs/PROTOCOLS.md 1.7).
     assert_fault_halts(
         "errbyte",
         &[],
@@ -162,7 +162,7 @@ fn actuator_fault_byte_halts_naming_the_joint() {
 #[test]
 fn actuator_warning_byte_does_not_halt() {
     // 0x03: communication + overheat warnings clear themselves and must not halt the robot
-    // (protocols.md 1.7).
+    // (docs/PROTOCOLS.md 1.7).
     let (s, rec) = run(
         "warnbyte",
         &[],

@@ -115,7 +115,7 @@ pub fn reason(trip: &Trip, links: &[String], out: &mut [u8; 64]) {
 /// communication warning must not flood the log).
 pub const WARNING_LOG_LIMIT: u32 = 20;
 
-/// The actuator warning bits (communication, overheat: self-clearing, not a trip; protocols.md
+/// The actuator warning bits (communication, overheat: self-clearing, not a trip; docs/PROTOCOLS.md
 /// 1.7) last logged per joint, so the log shows that safety saw a warning and when it cleared.
 pub struct WarningLog {
     last: [u8; N_JOINTS],

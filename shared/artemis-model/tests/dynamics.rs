@@ -434,7 +434,7 @@ fn standing_postures_put_the_com_over_the_line_feet() {
         assert!((ls.r.column(2) - Vec3::z()).norm() < 1e-9);
         ((ls.t + rs) / 2.0, center_of_mass(&m, d, q))
     };
-    // notes.md: hip -0.40, knee 1.0, ankle -0.60 puts the CoM near mid-foot at about 0.80 m.
+    // Hip -0.40, knee 1.0, ankle -0.60 puts the CoM near mid-foot at about 0.80 m.
     // Measured on this model: 2.3 cm ahead of mid-foot, inside the 14 cm heel-to-toe line.
     let (mid, com) = sole_mid_and_com(&mut d, &standing(&m, -0.4, 1.0, -0.6));
     assert!(
@@ -457,7 +457,7 @@ fn standing_postures_put_the_com_over_the_line_feet() {
         com.x,
         mid.x
     );
-    // With the legs straight the CoM is behind the feet (notes.md: it sits behind the hips).
+    // With the legs straight the CoM is behind the feet (it sits behind the hip joints).
     let (mid, com) = sole_mid_and_com(&mut d, &m.neutral());
     assert!(com.x < mid.x - 0.03);
 }

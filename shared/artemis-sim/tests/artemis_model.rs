@@ -20,7 +20,7 @@ fn artemis_model_resolves_all_names_and_limits() {
 
 #[test]
 fn artemis_stands_from_the_stand_keyframe_under_plain_joint_pd() {
-    // notes.md: the model stands on its feet under plain joint PD with kp ≈ 1500, kd ≈ 30.
+    // Plain joint PD with kp ≈ 1500, kd ≈ 30 holds the model on its feet (with kp = 300 it sags).
     let mut sim = load();
     sim.reset_to_keyframe("stand").unwrap();
     let (mut q, mut dq, mut tau) = ([0.0; N_JOINTS], [0.0; N_JOINTS], [0.0; N_JOINTS]);

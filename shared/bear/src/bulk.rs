@@ -1,4 +1,4 @@
-//! BULK_COMM (0x12), one read/write cycle for a whole chain (protocols.md 1.6).
+//! BULK_COMM (0x12), one read/write cycle for a whole chain (docs/PROTOCOLS.md 1.6).
 //!
 //! Request: `FF FF FE LEN 12 M (R<<4|W) read_addrs write_addrs {id, W x value}xM CHK`.
 //! Replies: one ordinary status packet per motor, in request order, only when R > 0.
@@ -298,7 +298,7 @@ mod tests {
 
     #[test]
     fn bulk_read_vector() {
-        // protocols.md 1.6 / ww-bear: read present_pos, present_vel from IDs 1,2.
+        // docs/PROTOCOLS.md 1.6 / ww-bear: read present_pos, present_vel from IDs 1,2.
         let c = BulkCycle::new(
             &[1, 2],
             &[StatusReg::PresentPosition, StatusReg::PresentVelocity],

@@ -1,4 +1,4 @@
-//! BEAR checksum (protocols.md 1.4): one's complement of the 8-bit sum of ID..last parameter.
+//! BEAR checksum (docs/PROTOCOLS.md 1.4): one's complement of the 8-bit sum of ID..last parameter.
 
 /// Checksum over `bytes` (which must start at the ID byte and end at the last parameter or
 /// data byte; the 0xFF 0xFF header and the checksum itself are excluded).

@@ -17,14 +17,14 @@ use crate::transport::{Transport, wire_time};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BusConfig {
-    /// Baud rate (8 Mbit/s is the BEAR default, protocols.md 1.1).
+    /// Baud rate (8 Mbit/s is the BEAR default, docs/PROTOCOLS.md 1.1).
     pub baud: u32,
     /// Added to the wire time of request + reply to form a read deadline (USB/FTDI latency,
-    /// actuator turnaround). protocols.md 1.9 suggests 1-3 ms for single transactions.
+    /// actuator turnaround; docs/PROTOCOLS.md 1.9).
     pub margin_us: u64,
     /// Deadline margin for the 1 kHz bulk cycle; it must fit inside the tick.
     pub bulk_margin_us: u64,
-    /// Extra attempts for ping/read transactions (protocols.md 1.9: at most 1-2).
+    /// Extra attempts for ping/read transactions (bounded, docs/PROTOCOLS.md 1.9).
     pub retries: u8,
     /// Extra attempts of a bulk cycle within one tick (0: the next tick is the retry).
     pub bulk_retries: u8,

@@ -1,4 +1,4 @@
-//! The error byte returned in every status packet (protocols.md 1.7).
+//! The error byte returned in every status packet (docs/PROTOCOLS.md 1.7).
 //!
 //! Bit 7 is always set in a valid reply (0x80 = no error). Bits 0 and 1 are warnings that clear
 //! on their own (a corrupted packet was received; a temperature is above temp_limit_low). Bits

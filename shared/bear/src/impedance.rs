@@ -5,7 +5,7 @@
 //! `tau = direction * N * k_t * iq`, with `N` the gear ratio of Dissertation Table 2.1 and `k_t`
 //! a configurable torque constant (Nm/A at the rotor).
 //!
-//! The mode-3 law is UNCONFIRMED (protocols.md 1.8); we take it as
+//! The mode-3 law is UNCONFIRMED (docs/PROTOCOLS.md 1.8); we take it as
 //! `iq = goal_iq + p_gain_force * (goal_position - position) + d_gain_force * (goal_velocity - velocity)`
 //! in rotor units. Joint gains then map as `p_gain_force = kp / (N^2 k_t)` (A/rad at the rotor),
 //! likewise for kd. The force gains are config registers, writable only with torque disabled,

@@ -1,4 +1,4 @@
-//! BEAR actuator protocol over RS-485 (byte-level notes: `../shared/reference/protocols.md` §1).
+//! BEAR actuator protocol over RS-485 (byte-level notes: `docs/PROTOCOLS.md` §1).
 //!
 //! - [`packet`]: framing, checksum, status replies, stream resynchronisation.
 //! - [`registers`]: typed register tables (f32 vs u32).

@@ -1,4 +1,4 @@
-//! Frame codec (protocols.md 1.2-1.4): `FF FF ID LEN INSTR|ERR PARAMS|DATA CHK`.
+//! Frame codec (docs/PROTOCOLS.md 1.2-1.4): `FF FF ID LEN INSTR|ERR PARAMS|DATA CHK`.
 //!
 //! Everything here works on caller-provided buffers, so the per-cycle path allocates nothing.
 //! Decoding never panics on any input.
@@ -18,7 +18,7 @@ pub const MAX_LEN: u8 = 250;
 /// Largest frame: LEN + 4.
 pub const MAX_FRAME: usize = MAX_LEN as usize + 4;
 
-/// Instruction codes (protocols.md 1.3).
+/// Instruction codes (docs/PROTOCOLS.md 1.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Instruction {

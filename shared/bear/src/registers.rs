@@ -1,4 +1,4 @@
-//! Typed register tables (protocols.md 1.5).
+//! Typed register tables (docs/PROTOCOLS.md 1.5).
 //!
 //! Every BEAR register is 4 bytes little-endian, but some hold an IEEE-754 `f32` and some a
 //! `u32`. Decoding everything as `f32` (as PyBEAR's multi-register helpers do) corrupts the
@@ -122,7 +122,7 @@ pub const STATUS_TABLE: [RegInfo; 16] = [
 pub const CONFIG_TABLE: [RegInfo; 31] = [
     r(0x00, "id", U32, true),
     r(0x01, "mode", U32, true),
-    // Encoding of the baudrate register is UNCONFIRMED (protocols.md 1.1).
+    // Encoding of the baudrate register is UNCONFIRMED (docs/PROTOCOLS.md 1.1).
     r(0x02, "baudrate", U32, true),
     r(0x03, "homing_offset", F32, true),
     r(0x04, "p_gain_id", F32, true),
@@ -302,7 +302,7 @@ reg_enum!(
     ReturnTimeDelay = 0x1E,
 });
 
-/// Operating modes, config register 0x01 (protocols.md 1.8).
+/// Operating modes, config register 0x01 (docs/PROTOCOLS.md 1.8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Mode {

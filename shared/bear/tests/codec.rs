@@ -1,4 +1,4 @@
-//! Codec tests against the worked vectors of protocols.md §1.4/§1.6, plus property tests.
+//! Codec tests against the worked vectors of docs/PROTOCOLS.md §1.4/§1.6, plus property tests.
 
 use bear::packet::{
     Instruction, Scan, decode_frame, decode_status, encode_ping, encode_read, encode_status,

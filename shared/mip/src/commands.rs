@@ -1,4 +1,4 @@
-//! Command builders and reply decoding (protocols.md 2.4-2.6).
+//! Command builders and reply decoding (docs/PROTOCOLS.md 2.4-2.6).
 
 use crate::packet::{Packet, PacketBuilder, PacketError, be};
 

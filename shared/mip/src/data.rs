@@ -1,4 +1,4 @@
-//! Filter data set 0x82 samples (protocols.md 2.8-2.9).
+//! Filter data set 0x82 samples (docs/PROTOCOLS.md 2.8-2.9).
 
 use crate::commands::{filter, set, shared};
 use crate::packet::{Packet, PacketBuilder, PacketError, be};

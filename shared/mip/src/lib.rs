@@ -1,4 +1,4 @@
-//! MicroStrain MIP protocol for the 3DM-CV7 (byte-level notes: `../shared/reference/protocols.md` §2).
+//! MicroStrain MIP protocol for the 3DM-CV7 (byte-level notes: `docs/PROTOCOLS.md` §2).
 //!
 //! - [`packet`]: framing, Fletcher checksum, fields, big-endian readers.
 //! - [`parser`]: a streaming parser that resynchronises on garbage.

@@ -1,4 +1,4 @@
-//! MIP framing (protocols.md 2.2-2.3): `75 65 DESC_SET LEN {FIELD_LEN FIELD_DESC payload}* A B`.
+//! MIP framing (docs/PROTOCOLS.md 2.2-2.3): `75 65 SET LEN {FIELD_LEN FIELD_DESC payload}* A B`.
 //! Multi-byte values are big-endian. Nothing here allocates or panics on any input.
 
 /// First sync byte ('u').

@@ -1,4 +1,4 @@
-//! MIP codec tests against protocols.md §2.3/§2.6/§2.9 vectors, plus property tests.
+//! MIP codec tests against docs/PROTOCOLS.md §2.3/§2.6/§2.9 vectors, plus property tests.
 
 use mip::commands::{self, AckCode, DeviceInfo, base, decimation, filter, find_ack, set, three_dm};
 use mip::packet::{PacketBuilder, be, decode_packet};

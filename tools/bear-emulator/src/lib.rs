@@ -1,6 +1,6 @@
 //! BEAR chain emulator on a pseudo-terminal.
 //!
-//! It speaks the protocol of `../shared/reference/protocols.md` §1 (PING, READ/WRITE_STAT,
+//! It speaks the protocol of `docs/PROTOCOLS.md` §1 (PING, READ/WRITE_STAT,
 //! READ/WRITE_CFG, SAVE_CFG, BULK_COMM), integrates simple rotor dynamics so joints follow
 //! commands, and injects faults on request: dropped replies, corrupted checksums, wrong IDs,
 //! delayed replies, error bits, missing actuators and garbage bytes. Tests run it in-process

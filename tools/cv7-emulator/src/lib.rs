@@ -1,6 +1,6 @@
 //! 3DM-CV7 emulator on a pseudo-terminal.
 //!
-//! It answers the MIP commands of `../shared/reference/protocols.md` §2 (ping, idle, resume,
+//! It answers the MIP commands of `docs/PROTOCOLS.md` §2 (ping, idle, resume,
 //! device info, get base rate, message format, datastream control) with ACK/NACK, and streams
 //! filter set 0x82 packets (attitude quaternion, compensated angular rate, compensated
 //! acceleration, reference timestamp) at base_rate / decimation while a gentle sway moves the
@@ -21,7 +21,7 @@ use mip::packet::{MAX_PACKET, PacketBuilder};
 use mip::{FilterSample, StreamParser};
 
 /// Base rate of set 0x82 the emulator reports. The real CV7 value is UNCONFIRMED
-/// (protocols.md 2.6); 1000 Hz matches what THEMIS requests.
+/// (docs/PROTOCOLS.md 2.6); 1000 Hz matches what THEMIS requests.
 pub const DEFAULT_BASE_RATE_HZ: u16 = 1000;
 
 /// Fault settings (all off by default); can be changed while running.

@@ -1,6 +1,6 @@
 //! Actuator error codes (rule 107): the BEAR status byte of every joint, every tick.
 //!
-//! `JointState.error` carries the BEAR error bits 0..6 (protocols.md 1.7; the always-set bit 7
+//! `JointState.error` carries the BEAR error bits 0..6 (docs/PROTOCOLS.md 1.7; the always-set bit 7
 //! of a valid reply is stripped by the chain) and [`NO_REPLY`] (0x80) when the actuator gave no
 //! valid reply this tick. Bits 0 (communication) and 1 (overheat) are self-clearing warnings
 //! and are ignored; bits 2..6 are faults and trip at once. A missing or unexpected reply trips
