@@ -1,72 +1,69 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the controller (no config or bus is opened).
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_artemis-controller"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_artemis-controller");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in [
-        "--config",
-        "--bus-prefix",
-        "--lockstep",
-        "--no-auto-stand",
-        "--auto-stand",
-        "--export-qp",
-        "--export-qp-every",
-        "--export-qp-max",
-        "--fault-nan-after-tick",
-        "--fault-posture",
-        "--fault-velocity-step",
-        "--fault-oscillation",
-        "config/controller.toml",
-    ] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &[
+            "--config",
+            "--bus-prefix",
+            "--lockstep",
+            "--no-auto-stand",
+            "--auto-stand",
+            "--export-qp",
+            "--export-qp-every",
+            "--export-qp-max",
+            "--fault-nan-after-tick",
+            "--fault-posture",
+            "--fault-velocity-step",
+            "--fault-oscillation",
+            "config/controller.toml",
+        ],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--config"], "--config");
-    usage_error(&["--export-qp-every", "2"], "--export-qp");
-    usage_error(
+    check::usage_error(EXE, &["--config"], "--config");
+    check::usage_error(EXE, &["--export-qp-every", "2"], "--export-qp");
+    check::usage_error(
+        EXE,
         &["--export-qp", "x.jsonl", "--export-qp-every", "0"],
         "--export-qp-every",
     );
-    usage_error(
+    check::usage_error(
+        EXE,
         &["--export-qp", "x.jsonl", "--export-qp-max", "-1"],
         "--export-qp-max",
     );
-    usage_error(
+    check::usage_error(
+        EXE,
         &["--fault-nan-after-tick", "soon"],
         "--fault-nan-after-tick",
     );
-    usage_error(&["--fault-posture", "left_knee:10:1"], "--fault-posture");
-    usage_error(
+    check::usage_error(
+        EXE,
+        &["--fault-posture", "left_knee:10:1"],
+        "--fault-posture",
+    );
+    check::usage_error(
+        EXE,
         &["--fault-velocity-step", "neck_pan:10"],
         "--fault-velocity-step",
     );
-    usage_error(
+    check::usage_error(
+        EXE,
         &["--fault-oscillation", "neck_pan:10:0.1:inf"],
         "--fault-oscillation",
     );
-    usage_error(
+    check::usage_error(
+        EXE,
         &[
             "--fault-posture",
             "neck_pan:1:1",
@@ -75,5 +72,5 @@ fn bad_arguments_exit_2_naming_the_option() {
         ],
         "--fault-oscillation",
     );
-    usage_error(&["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
 }

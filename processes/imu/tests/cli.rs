@@ -1,35 +1,22 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the IMU process.
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_artemis-imu"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_artemis-imu");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in ["--config", "--bus-prefix", "config/hw.toml"] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &["--config", "--bus-prefix", "config/hw.toml"],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--config"], "--config");
-    usage_error(&["--bus-prefix"], "--bus-prefix");
-    usage_error(&["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--config"], "--config");
+    check::usage_error(EXE, &["--bus-prefix"], "--bus-prefix");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
 }

@@ -1,55 +1,46 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the logger (no bus is opened).
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_artemis-logger"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_artemis-logger");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in [
-        "--output",
-        "-o",
-        "--bus-prefix",
-        "--urdf",
-        "--no-tf",
-        "--tf-hz",
-        "--compression-threads",
-        "--chunk-kib",
-        "--flush-ms",
-        "--idle-ms",
-        "--duration-s",
-        "--rt-priority",
-    ] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &[
+            "--output",
+            "-o",
+            "--bus-prefix",
+            "--urdf",
+            "--no-tf",
+            "--tf-hz",
+            "--compression-threads",
+            "--chunk-kib",
+            "--flush-ms",
+            "--idle-ms",
+            "--duration-s",
+            "--rt-priority",
+        ],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--tf-hz", "1001"], "--tf-hz");
-    usage_error(&["--compression-threads", "9"], "--compression-threads");
-    usage_error(&["--chunk-kib", "2"], "--chunk-kib");
-    usage_error(&["--flush-ms", "5"], "--flush-ms");
-    usage_error(&["--idle-ms", "0"], "--idle-ms");
-    usage_error(&["--duration-s", "0"], "--duration-s");
-    usage_error(&["--duration-s", "-1"], "--duration-s");
-    usage_error(&["--rt-priority", "100"], "--rt-priority");
-    usage_error(&["-o"], "--output");
-    usage_error(&["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--tf-hz", "1001"], "--tf-hz");
+    check::usage_error(
+        EXE,
+        &["--compression-threads", "9"],
+        "--compression-threads",
+    );
+    check::usage_error(EXE, &["--chunk-kib", "2"], "--chunk-kib");
+    check::usage_error(EXE, &["--flush-ms", "5"], "--flush-ms");
+    check::usage_error(EXE, &["--idle-ms", "0"], "--idle-ms");
+    check::usage_error(EXE, &["--duration-s", "0"], "--duration-s");
+    check::usage_error(EXE, &["--duration-s", "-1"], "--duration-s");
+    check::usage_error(EXE, &["--rt-priority", "100"], "--rt-priority");
+    check::usage_error(EXE, &["-o"], "--output");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
 }

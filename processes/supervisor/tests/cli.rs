@@ -2,30 +2,10 @@
 //! option, global options go anywhere, and usage errors exit 2 naming the option. No daemon is
 //! started here.
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-const BIN: &str = env!("CARGO_BIN_EXE_artemis");
+const EXE: &str = env!("CARGO_BIN_EXE_artemis");
 const NO_RUN_DIR: &str = "/nonexistent/artemis-cli-test-run-dir";
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
-}
-
-fn help_lists(args: &[&str], items: &[&str]) {
-    let o = run(args);
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{args:?}");
-    for i in items {
-        assert!(out.contains(i), "{args:?}: {i} missing from {out}");
-    }
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {option} not in {err}");
-}
 
 #[test]
 fn help_exits_0_and_lists_the_subcommands_and_options() {
@@ -41,9 +21,10 @@ fn help_exits_0_and_lists_the_subcommands_and_options() {
         "--config-dir",
         "ARTEMIS_RUN_DIR",
     ];
-    help_lists(&["--help"], &top);
-    help_lists(&["help"], &top);
-    help_lists(
+    check::help_lists(EXE, &["--help"], &top);
+    check::help_lists(EXE, &["help"], &top);
+    check::help_lists(
+        EXE,
         &["up", "--help"],
         &[
             "--profile",
@@ -53,32 +34,35 @@ fn help_exits_0_and_lists_the_subcommands_and_options() {
             "[default: sim]",
         ],
     );
-    help_lists(&["status", "--help"], &["--json"]);
-    help_lists(
+    check::help_lists(EXE, &["status", "--help"], &["--json"]);
+    check::help_lists(
+        EXE,
         &["kill", "--help"],
         &["PROCESS", "--signal", "[default: KILL]"],
     );
-    help_lists(&["restart", "--help"], &["PROCESS"]);
-    help_lists(
+    check::help_lists(EXE, &["restart", "--help"], &["PROCESS"]);
+    check::help_lists(
+        EXE,
         &["rearm", "--help"],
         &["--mode", "stand", "passive", "none"],
     );
-    help_lists(&["down", "--help"], &["--json"]);
+    check::help_lists(EXE, &["down", "--help"], &["--json"]);
 }
 
 #[test]
 fn usage_errors_exit_2_naming_the_option() {
-    usage_error(&[], "Usage");
-    usage_error(&["frobnicate"], "frobnicate");
-    usage_error(&["kill"], "PROCESS");
-    usage_error(&["restart"], "PROCESS");
-    usage_error(&["--run-dir"], "--run-dir");
-    usage_error(&["status", "--config-dir"], "--config-dir");
-    usage_error(&["rearm", "--mode", "walk"], "--mode");
-    usage_error(&["kill", "sim", "--signal"], "--signal");
-    usage_error(&["up", "--json"], "--json");
-    usage_error(&["up", "--profile"], "--profile");
-    usage_error(
+    check::usage_error(EXE, &[], "Usage");
+    check::usage_error(EXE, &["frobnicate"], "frobnicate");
+    check::usage_error(EXE, &["kill"], "PROCESS");
+    check::usage_error(EXE, &["restart"], "PROCESS");
+    check::usage_error(EXE, &["--run-dir"], "--run-dir");
+    check::usage_error(EXE, &["status", "--config-dir"], "--config-dir");
+    check::usage_error(EXE, &["rearm", "--mode", "walk"], "--mode");
+    check::usage_error(EXE, &["kill", "sim", "--signal"], "--signal");
+    check::usage_error(EXE, &["up", "--json"], "--json");
+    check::usage_error(EXE, &["up", "--profile"], "--profile");
+    check::usage_error(
+        EXE,
         &[
             "--config-dir",
             "/nonexistent/artemis-config",
@@ -88,7 +72,8 @@ fn usage_errors_exit_2_naming_the_option() {
         ],
         "--scene",
     );
-    usage_error(
+    check::usage_error(
+        EXE,
         &["status", "--run-dir", NO_RUN_DIR, "--run-dir", NO_RUN_DIR],
         "--run-dir",
     );
@@ -108,7 +93,7 @@ fn global_options_go_before_or_after_the_subcommand() {
             "x",
         ],
     ] {
-        let o = run(args);
+        let o = check::run(EXE, args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
         assert!(
             String::from_utf8_lossy(&o.stderr).contains("no supervisor is running"),

@@ -30,6 +30,38 @@ pub struct RtArgs {
     pub rt_priority: Option<i32>,
 }
 
+/// The convention's checks for each binary's `tests/cli.rs`: `--help` exits 0 and lists the
+/// options, a usage error exits 2 and names the option.
+pub mod check {
+    use std::process::{Command, Output};
+
+    /// Runs binary `exe` with `args` and collects its output.
+    pub fn run(exe: &str, args: &[&str]) -> Output {
+        Command::new(exe)
+            .args(args)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run {exe}: {e}"))
+    }
+
+    /// `exe args` exits 0 and its stdout mentions every item.
+    pub fn help_lists(exe: &str, args: &[&str], items: &[&str]) {
+        let o = run(exe, args);
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {out}");
+        for item in items {
+            assert!(out.contains(item), "{item} missing from {args:?}: {out}");
+        }
+    }
+
+    /// `exe args` is a usage error: exit 2, and stderr names `option`.
+    pub fn usage_error(exe: &str, args: &[&str], option: &str) {
+        let o = run(exe, args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(option), "{args:?}: {err}");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

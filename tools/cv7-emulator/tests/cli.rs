@@ -1,49 +1,36 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the emulator (no pty is opened).
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cv7-emulator"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_cv7-emulator");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in [
-        "--base-rate",
-        "--link",
-        "--seed",
-        "--stall",
-        "--drop",
-        "--corrupt",
-        "--garbage",
-        "--nack-field",
-        "--silent",
-        "1000",
-    ] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &[
+            "--base-rate",
+            "--link",
+            "--seed",
+            "--stall",
+            "--drop",
+            "--corrupt",
+            "--garbage",
+            "--nack-field",
+            "--silent",
+            "1000",
+        ],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--drop", "2"], "--drop");
-    usage_error(&["--corrupt", "x"], "--corrupt");
-    usage_error(&["--nack-field", "zz"], "--nack-field");
-    usage_error(&["--base-rate", "0"], "--base-rate");
-    usage_error(&["--seed", "-3"], "--seed");
-    usage_error(&["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--drop", "2"], "--drop");
+    check::usage_error(EXE, &["--corrupt", "x"], "--corrupt");
+    check::usage_error(EXE, &["--nack-field", "zz"], "--nack-field");
+    check::usage_error(EXE, &["--base-rate", "0"], "--base-rate");
+    check::usage_error(EXE, &["--seed", "-3"], "--seed");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
 }

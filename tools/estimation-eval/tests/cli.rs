@@ -1,47 +1,34 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the simulation.
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_estimation-eval"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_estimation-eval");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in [
-        "--duration",
-        "--imu-noise",
-        "--policy",
-        "--drop",
-        "--sway",
-        "--push",
-        "--push-duration",
-        "--csv",
-        "residual",
-    ] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &[
+            "--duration",
+            "--imu-noise",
+            "--policy",
+            "--drop",
+            "--sway",
+            "--push",
+            "--push-duration",
+            "--csv",
+            "residual",
+        ],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--duration", "long"], "--duration");
-    usage_error(&["--policy", "guess"], "--policy");
-    usage_error(&["--imu-noise", "-1"], "--imu-noise");
-    usage_error(&["--csv"], "--csv");
-    usage_error(&["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--duration", "long"], "--duration");
+    check::usage_error(EXE, &["--policy", "guess"], "--policy");
+    check::usage_error(EXE, &["--imu-noise", "-1"], "--imu-noise");
+    check::usage_error(EXE, &["--csv"], "--csv");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
 }

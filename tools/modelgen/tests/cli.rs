@@ -1,25 +1,13 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the generator (nothing is written).
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_modelgen"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_modelgen");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
+    let o = check::run(EXE, &["--help"]);
     assert_eq!(o.status.code(), Some(0));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -30,6 +18,6 @@ fn help_exits_0_and_lists_the_options() {
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["--frobnicate"], "--frobnicate");
-    usage_error(&["--check=yes"], "--check");
+    check::usage_error(EXE, &["--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["--check=yes"], "--check");
 }

@@ -1,37 +1,24 @@
 //! The command line (clap): `--help` exits 0 and lists the options; a bad value or an unknown
 //! option is a usage error, exit 2, naming the option. Nothing here starts the replay.
 
-use std::process::{Command, Output};
+use artemis_cli::check;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_artemis-replay"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn usage_error(args: &[&str], option: &str) {
-    let o = run(args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(option), "{args:?}: {err}");
-}
+const EXE: &str = env!("CARGO_BIN_EXE_artemis-replay");
 
 #[test]
 fn help_exits_0_and_lists_the_options() {
-    let o = run(&["--help"]);
-    assert_eq!(o.status.code(), Some(0));
-    let out = String::from_utf8_lossy(&o.stdout);
-    for option in ["LOG.mcap", "--config", "--tol", "config/controller.toml"] {
-        assert!(out.contains(option), "{option} missing from --help: {out}");
-    }
+    check::help_lists(
+        EXE,
+        &["--help"],
+        &["LOG.mcap", "--config", "--tol", "config/controller.toml"],
+    );
 }
 
 #[test]
 fn bad_arguments_exit_2_naming_the_option() {
-    usage_error(&["x.mcap", "--tol", "-1"], "--tol");
-    usage_error(&["x.mcap", "--tol", "abc"], "--tol");
-    usage_error(&["x.mcap", "--config"], "--config");
-    usage_error(&[], "LOG.mcap");
-    usage_error(&["x.mcap", "--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["x.mcap", "--tol", "-1"], "--tol");
+    check::usage_error(EXE, &["x.mcap", "--tol", "abc"], "--tol");
+    check::usage_error(EXE, &["x.mcap", "--config"], "--config");
+    check::usage_error(EXE, &[], "LOG.mcap");
+    check::usage_error(EXE, &["x.mcap", "--frobnicate"], "--frobnicate");
 }
