@@ -321,7 +321,7 @@ fn run() -> Result<(), String> {
             }
         }
         while let Ok(Some(op)) = op_sub.receive() {
-            if rules::operator_due(op.header.stamp_ns, 0, started_ns).is_none() {
+            if rules::operator_before_start(op.header.stamp_ns, started_ns) {
                 continue;
             }
             if held_ops.len() == held_ops.capacity() {

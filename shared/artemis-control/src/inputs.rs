@@ -26,12 +26,19 @@ pub fn safety_usable(status_tick: u64, k: u64) -> bool {
     status_tick < k
 }
 
+/// An operator command stamped `op_stamp` is from before a controller that started at
+/// `started` (replayed by the service history) and is never applied.
+#[inline]
+pub fn operator_before_start(op_stamp: u64, started: u64) -> bool {
+    op_stamp < started
+}
+
 /// Operator command stamped `op_stamp` is due at the joint state stamped `js_stamp`, for a
 /// controller that started at `started`: `Some(true)` due, `Some(false)` not yet, `None`
 /// never (from before the start).
 #[inline]
 pub fn operator_due(op_stamp: u64, js_stamp: u64, started: u64) -> Option<bool> {
-    (op_stamp >= started).then_some(op_stamp < js_stamp)
+    (!operator_before_start(op_stamp, started)).then_some(op_stamp < js_stamp)
 }
 
 /// The FSM inputs and the newest operator command of one tick, accumulated command by command.
@@ -116,6 +123,7 @@ mod tests {
     fn the_rules_of_one_tick() {
         assert!(safety_usable(9, 10) && !safety_usable(10, 10));
         assert_eq!(operator_due(5, 10, 6), None);
+        assert!(operator_before_start(5, 6) && !operator_before_start(6, 6));
         assert_eq!(operator_due(7, 10, 6), Some(true));
         assert_eq!(operator_due(10, 10, 6), Some(false));
 
