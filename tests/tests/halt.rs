@@ -122,9 +122,10 @@ fn sigstop_of_the_controller_halts_within_3_ticks_and_the_sim_damps() {
     s.signal("controller", Signal::SIGCONT);
     let resumed_from = rec.controller.len();
     assert!(
-        s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= 4000)
+        // 10 ticks past 4000: safety status 4000 may come after the sim's sample of tick 4000.
+        s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= 4010)
             .is_some(),
-        "no tick 4000: {}",
+        "no tick 4010: {}",
         s.log("sim")
     );
     assert_eq!(
