@@ -120,6 +120,8 @@ pub struct GaitScheduler {
     lift_off_percentage: f64,
     swinging: [bool; 2],
     phase_start: [f64; 2],
+    /// Each foot's swing time, fixed at its lift-off (a new swing time applies to new swings).
+    swing_duration: [f64; 2],
     /// The foot that lifts off next, and the earliest time it may.
     next_foot: usize,
     next_lift: f64,
@@ -138,6 +140,7 @@ impl GaitScheduler {
             lift_off_percentage: 1.0,
             swinging: [false; 2],
             phase_start: [0.0; 2],
+            swing_duration: [config.swing_time; 2],
             next_foot: 0,
             next_lift: 0.0,
             stopping: false,
@@ -152,9 +155,17 @@ impl GaitScheduler {
         &self.config
     }
 
-    /// Swing time, s.
+    /// Swing time of the swings to come, s.
     pub fn swing_time(&self) -> f64 {
         self.config.swing_time
+    }
+
+    /// Changes the swing time from the next lift-off on (a swing under way keeps its own:
+    /// walking and running use different ones, Section 4.3). Out-of-range values are ignored.
+    pub fn set_swing_time(&mut self, t: f64) {
+        if t.is_finite() && (0.1..=2.0).contains(&t) {
+            self.config.swing_time = t;
+        }
     }
 
     /// Lift-off percentage in force.
@@ -217,12 +228,13 @@ impl GaitScheduler {
         if !self.running {
             return None;
         }
-        let t = self.config.swing_time;
+        let t_new = self.config.swing_time;
         // Touchdowns.
         for (f, &down) in contact.iter().enumerate() {
             if !self.swinging[f] {
                 continue;
             }
+            let t = self.swing_duration[f];
             let s = (time - self.phase_start[f]) / t;
             let early = down && s >= self.config.early_touchdown && s < 1.0;
             let on_time = down && s >= 1.0;
@@ -256,9 +268,10 @@ impl GaitScheduler {
         if ready {
             self.swinging[f] = true;
             self.phase_start[f] = time;
+            self.swing_duration[f] = t_new;
             self.first_lift = false;
             self.next_foot = other;
-            self.next_lift = time + self.lift_off_percentage * t;
+            self.next_lift = time + self.lift_off_percentage * t_new;
             return Some(GaitEvent::LiftOff(f));
         }
         None
@@ -266,7 +279,11 @@ impl GaitScheduler {
 
     /// The bookkeeping of foot `f` (Section 4.3, step 4).
     pub fn timing(&self, f: usize) -> FootTiming {
-        let t = self.config.swing_time;
+        let t = if self.swinging[f] {
+            self.swing_duration[f]
+        } else {
+            self.config.swing_time
+        };
         let elapsed = (self.time - self.phase_start[f]).max(0.0);
         let stance = self.stance_time();
         let step = stance + t;
@@ -536,5 +553,34 @@ mod tests {
         assert!((g.swing_phase()[0].unwrap() - 0.25).abs() < 1e-12);
         assert!((g.time_to_lift_off(1) - 0.18).abs() < 1e-12);
         assert!((g.flight_time() - 0.12).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_new_swing_time_applies_from_the_next_lift_off() {
+        let mut g = GaitScheduler::new(GaitConfig {
+            swing_time: 0.45,
+            early_touchdown: 1.0,
+            ..GaitConfig::default()
+        });
+        g.set_lift_off_percentage(0.7);
+        g.start(0.0, 0);
+        assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
+        g.set_swing_time(0.4);
+        // The left swing keeps its 0.45 s; the right lifts off at 0.7 of it.
+        assert_eq!(g.timing(0).remaining_swing, 0.45);
+        assert_eq!(g.update(0.3, [true, true]), None);
+        assert!((g.timing(0).swing_phase - 0.3 / 0.45).abs() < 1e-12);
+        assert_eq!(g.update(0.315, [false, true]), Some(GaitEvent::LiftOff(1)));
+        // The right swing is the new 0.4 s, and the left lands at 0.45 s, not 0.4.
+        assert_eq!(g.timing(1).remaining_swing, 0.4);
+        assert_eq!(g.update(0.4, [true, false]), None);
+        assert!(matches!(
+            g.update(0.45, [true, false]),
+            Some(GaitEvent::Touchdown { foot: 0, .. })
+        ));
+        // Out-of-range swing times are ignored.
+        g.set_swing_time(f64::NAN);
+        g.set_swing_time(5.0);
+        assert_eq!(g.swing_time(), 0.4);
     }
 }

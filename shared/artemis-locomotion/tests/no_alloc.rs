@@ -35,6 +35,8 @@ fn steady_planner_steps_do_not_allocate() {
         mass: 37.0,
         height: 0.8,
         time_to_touchdown: 0.3,
+        flight_before_touchdown: 0.0,
+        next_flight_time: 0.0,
         next_step_time: 0.45,
         stance_time: 0.45,
         heading: 0.2,

@@ -21,7 +21,13 @@ pub type AlipState = [f64; 4];
 
 /// Eq. 3.21: the state after `dt` from `x` (mass `m`, height `h`).
 pub fn propagate(x: AlipState, m: f64, h: f64, dt: f64) -> AlipState {
-    let w = (GRAVITY / h).sqrt();
+    propagate_in(x, m, h, dt, GRAVITY)
+}
+
+/// [`propagate`] under the gravity `g` (running: the stance's mean vertical force per unit
+/// mass, see [`footstep`]).
+pub fn propagate_in(x: AlipState, m: f64, h: f64, dt: f64, g: f64) -> AlipState {
+    let w = (g / h).sqrt();
     let (c, s) = ((w * dt).cosh(), (w * dt).sinh());
     let mhw = m * h * w;
     [
@@ -52,29 +58,51 @@ pub fn footstep(
     lg: [f64; 2],
 ) -> [f64; 2] {
     let (m, h) = (inp.mass, inp.height.max(0.1));
-    let pz = (inp.com[2] - inp.stance[2]).max(0.1);
-    let vz = inp.com_vel[2];
-    // Eq. 3.8 about the stance contact (heading axes).
+    let running = inp.flight_before_touchdown > 0.0 || inp.next_flight_time > 0.0;
+    // Eq. 3.8 about the stance contact (heading axes). Running, the CoM's vertical velocity
+    // swings through ±g·t_air/2 every step; the constant-height model the planner rests on
+    // has none, so L is taken at the nominal height without it.
+    let (pz, vz) = if running {
+        (h, 0.0)
+    } else {
+        ((inp.com[2] - inp.stance[2]).max(0.1), inp.com_vel[2])
+    };
     let lx = lg[0] + m * (com[1] * vz - pz * vel[1]);
     let ly = lg[1] + m * (pz * vel[0] - com[0] * vz);
-    // Eqs. 3.22–3.23: to the touchdown.
-    let x = propagate(
-        [com[0], com[1], lx, ly],
-        m,
-        h,
-        inp.time_to_touchdown.max(0.0),
-    );
+    // Eqs. 3.22–3.23: to the touchdown, on the stance foot while it is down ...
+    let ttd = inp.time_to_touchdown.max(0.0);
+    let flight = inp.flight_before_touchdown.clamp(0.0, ttd);
+    // Running, the stance carries the whole stride's weight: its ground force averages
+    // m·g·(T_stance + T_flight)/T_stance (the convex arc of Eqs. 3.38–3.41 accelerates the
+    // CoM upward all stance long), and the pendulum runs on that gravity. Without it the
+    // planner under-predicts the lateral divergence of each stance and the sway grows step
+    // by step until the feet hit `max_width`.
+    let g = if running && inp.next_step_time > 0.0 {
+        GRAVITY * (inp.next_step_time + inp.next_flight_time.max(0.0)) / inp.next_step_time
+    } else {
+        GRAVITY
+    };
+    let mut x = propagate_in([com[0], com[1], lx, ly], m, h, ttd - flight, g);
+    // ... then in flight: no ground force, so the horizontal CoM velocity (and with it L at
+    // constant height) holds while the CoM coasts (Eqs. 3.33–3.34, horizontally).
+    x[0] += x[3] / (m * h) * flight;
+    x[1] -= x[2] / (m * h) * flight;
     // Eqs. 3.25–3.26: L is carried through the impact.
     let (lx, ly) = (x[2], x[3]);
-    let w = (GRAVITY / h).sqrt();
+    let w = (g / h).sqrt();
     let t = inp.next_step_time.max(1e-3);
     let (ch, sh) = ((w * t).cosh(), (w * t).sinh());
     let mhw = m * h * w;
-    // Desired L at the end of the next step. The swing foot is then the stance foot; its
-    // CoM offset is toward the other foot.
+    // Desired L at the end of the next stance. The swing foot is then the stance foot; its
+    // CoM offset is toward the other foot. Walking, the symmetric orbit of step width W has
+    // the lateral speed ½·W·ω·tanh(ωT/2) at the end of the stance (Eq. 3.30). Running, the
+    // CoM also coasts `next_flight_time` at that speed before the other foot lands, so the
+    // same width takes a smaller sway: W·ω·tanh(ωT/2) / (2 + ω·tanh(ωT/2)·t_flight).
     let sign = if inp.swing_foot == 1 { -1.0 } else { 1.0 };
+    let th = sh / (1.0 + ch);
+    let sway = c.step_width * w * th / (2.0 + w * th * inp.next_flight_time.max(0.0));
     let ly_d = m * h * inp.velocity[0];
-    let lx_d = -m * h * inp.velocity[1] + sign * 0.5 * m * h * c.step_width * w * sh / (1.0 + ch);
+    let lx_d = -m * h * inp.velocity[1] + sign * m * h * sway;
     // Eqs. 3.31–3.32: CoM relative to the new stance foot right after touchdown.
     let px_plus = (ly_d - ch * ly) / (mhw * sh);
     let py_plus = (lx_d - ch * lx) / (-mhw * sh);
@@ -126,6 +154,8 @@ mod tests {
             mass: 37.0,
             height: 0.8,
             time_to_touchdown: 0.0,
+            flight_before_touchdown: 0.0,
+            next_flight_time: 0.0,
             next_step_time: 0.4,
             stance_time: 0.4,
             heading: 0.0,
@@ -206,6 +236,61 @@ mod tests {
         for f in &feet[6..] {
             assert!((f[1].abs() - 0.2).abs() < 1e-3, "{f:?}");
             assert!(f[0].abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn running_gait_is_periodic_with_the_step_width_and_speed() {
+        // Stance 0.16 s then flight 0.12 s (T = 0.4, LOP = 0.7): planned at each touchdown
+        // for the next, the feet land W apart, the stride settles, and the speed at every
+        // lift-off is the commanded one.
+        let (m, h, ts, tf) = (37.0, 0.8, 0.16, 0.12);
+        let c = FootstepConfig {
+            planner: PlannerKind::Alip,
+            include_centroidal_momentum: false,
+            ..FootstepConfig::default()
+        };
+        for vd in [0.0, 1.0] {
+            let mut x: AlipState = [0.0, 0.05, 0.0, 0.0];
+            let mut swing = 0;
+            let mut feet = vec![];
+            let mut lift_off_speed = vec![];
+            for _ in 0..16 {
+                let mut inp = input(swing);
+                inp.velocity = [vd, 0.0];
+                inp.time_to_touchdown = ts + tf;
+                inp.flight_before_touchdown = tf;
+                inp.next_step_time = ts;
+                inp.next_flight_time = tf;
+                let f = footstep(
+                    &c,
+                    &inp,
+                    [x[0], x[1]],
+                    [x[3] / (m * h), -x[2] / (m * h)],
+                    [0.0; 2],
+                );
+                feet.push(f);
+                // Stance, then flight at constant velocity, then the new foot.
+                let mut xe = propagate_in(x, m, h, ts, GRAVITY * (ts + tf) / ts);
+                lift_off_speed.push(xe[3] / (m * h));
+                xe[0] += xe[3] / (m * h) * tf;
+                xe[1] -= xe[2] / (m * h) * tf;
+                x = [xe[0] - f[0], xe[1] - f[1], xe[2], xe[3]];
+                swing = 1 - swing;
+            }
+            for f in &feet[8..] {
+                assert!((f[1].abs() - 0.2).abs() < 1e-3, "{vd}: {f:?}");
+                assert!((f[0] - feet[15][0]).abs() < 1e-6, "{vd}: {f:?}");
+            }
+            for s in &lift_off_speed[8..] {
+                assert!((s - vd).abs() < 1e-6, "{vd}: {s}");
+            }
+            // A step covers the flight at that speed plus a stance that is slower mid-way.
+            let step = feet[15][0];
+            assert!(
+                step <= vd * (ts + tf) + 1e-9 && step >= 0.95 * vd * (ts + tf),
+                "{step}"
+            );
         }
     }
 }

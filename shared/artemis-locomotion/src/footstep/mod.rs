@@ -127,7 +127,13 @@ pub struct FootstepInput {
     pub height: f64,
     /// Time until the swing foot touches down, s.
     pub time_to_touchdown: f64,
-    /// Duration of the step after this touchdown (the next swing), s.
+    /// The part of `time_to_touchdown` with no foot on the ground (running: the stance foot
+    /// lifts off first), s; 0 when walking.
+    pub flight_before_touchdown: f64,
+    /// Flight that follows the next stance, `T·(1 − LOP)` (Eq. 3.6), s; 0 when walking.
+    pub next_flight_time: f64,
+    /// Duration of the stance after this touchdown (the pendulum phase of the next step):
+    /// `(2·LOP − 1)·T`, which is `T` when walking, s.
     pub next_step_time: f64,
     /// Nominal stance time `T_stance` of Eq. 3.7, s.
     pub stance_time: f64,
@@ -271,6 +277,8 @@ mod tests {
             mass: 37.0,
             height: 0.8,
             time_to_touchdown: 0.2,
+            flight_before_touchdown: 0.0,
+            next_flight_time: 0.0,
             next_step_time: 0.45,
             stance_time: 0.45,
             heading: 0.0,

@@ -43,6 +43,8 @@ mod tests {
             mass: 37.0,
             height: 0.8,
             time_to_touchdown: 0.0,
+            flight_before_touchdown: 0.0,
+            next_flight_time: 0.0,
             next_step_time: 0.4,
             stance_time: 0.4,
             heading: 0.0,
