@@ -478,6 +478,8 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
     match c.plan().and_then(|p| p.walk) {
         Some(w) => {
             status.walk_velocity = w.velocity;
+            status.gait_lift_off = w.lift_off_percentage;
+            status.gait_swing_time = w.swing_time;
             status.footstep = w.footstep.unwrap_or([0.0; 3]);
             status.swing_phase = w.swing_phase.map(|s| s.unwrap_or(-1.0));
             status.walk_phase = w.phase as u8;
@@ -485,6 +487,8 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
         }
         None => {
             status.walk_velocity = [0.0; 3];
+            status.gait_lift_off = 0.0;
+            status.gait_swing_time = 0.0;
             status.footstep = [0.0; 3];
             status.swing_phase = [-1.0; 2];
             status.walk_phase = 0;

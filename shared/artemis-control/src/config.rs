@@ -82,6 +82,32 @@ struct WbcFile {
     solver: artemis_wbc::SolverSettings,
     balance: artemis_wbc::WbcParams,
     walk: artemis_wbc::WbcParams,
+    run: artemis_wbc::WbcParams,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunFile {
+    lift_off_percentage: f64,
+    lift_off_rate: f64,
+    swing_time: f64,
+    footstep: artemis_locomotion::footstep::FootstepConfig,
+}
+
+/// RUN parameters (`[run]` in `config/controller.toml`, WBC weights in `wbc.toml`'s `[run]`).
+/// Everything else RUN uses is WALK's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunConfig {
+    /// The lift-off percentage RUN uses until the operator sets one (Eq. 3.6).
+    pub lift_off_percentage: f64,
+    /// Slew rate of the lift-off percentage in force [1/s].
+    pub lift_off_rate: f64,
+    /// Swing time in RUN [s].
+    pub swing_time: f64,
+    /// Footstep planner in RUN (longer strides).
+    pub footstep: artemis_locomotion::footstep::FootstepConfig,
+    /// WBC weights and gains of the Running column (Tables 4.2, 4.3).
+    pub wbc: artemis_wbc::WbcParams,
 }
 
 #[derive(Debug, Deserialize)]
@@ -194,6 +220,7 @@ struct File {
     stand: StandFile,
     balance: BalanceFile,
     walk: WalkFile,
+    run: RunFile,
     operator: crate::operator::SetpointLimits,
 }
 
@@ -242,6 +269,8 @@ pub struct ControllerConfig {
     pub balance: BalanceConfig,
     /// WALK parameters.
     pub walk: WalkConfig,
+    /// RUN parameters.
+    pub run: RunConfig,
     /// Limits of the operator set-point.
     pub operator: crate::operator::SetpointLimits,
     /// The `balance.wbc` key as written (relative to the controller file).
@@ -290,8 +319,14 @@ impl ControllerConfig {
             key: "walk".into(),
             message: m,
         })?;
+        w.run.validate().map_err(|m| ConfigError::Invalid {
+            path: wp.clone(),
+            key: "run".into(),
+            message: m,
+        })?;
         c.balance.wbc = w.balance;
         c.walk.wbc = w.walk;
+        c.run.wbc = w.run;
         c.balance.solver = w.solver;
         if let Some(rel) = &c.estimation_file {
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
@@ -400,6 +435,32 @@ impl ControllerConfig {
         w.swing
             .validate()
             .map_err(|m| invalid("walk.swing".into(), m))?;
+        let r = &f.run;
+        let lop = f.operator.lift_off_percentage;
+        if !(r.lift_off_percentage >= lop[0] && r.lift_off_percentage <= lop[1]) {
+            return Err(invalid(
+                "run.lift_off_percentage".into(),
+                format!(
+                    "{} must lie in the operator range [{}, {}]",
+                    r.lift_off_percentage, lop[0], lop[1]
+                ),
+            ));
+        }
+        if !(r.lift_off_rate > 0.0 && r.lift_off_rate.is_finite()) {
+            return Err(invalid(
+                "run.lift_off_rate".into(),
+                format!("{} must be > 0", r.lift_off_rate),
+            ));
+        }
+        artemis_locomotion::gait::GaitConfig {
+            swing_time: r.swing_time,
+            ..w.gait
+        }
+        .validate()
+        .map_err(|m| invalid("run.swing_time".into(), m))?;
+        r.footstep
+            .validate()
+            .map_err(|m| invalid("run.footstep".into(), m))?;
         f.operator
             .validate()
             .map_err(|m| invalid("operator".into(), m))?;
@@ -479,6 +540,13 @@ impl ControllerConfig {
                 kd: wkd,
                 wbc: artemis_wbc::WbcParams::walking(),
             },
+            run: RunConfig {
+                lift_off_percentage: r.lift_off_percentage,
+                lift_off_rate: r.lift_off_rate,
+                swing_time: r.swing_time,
+                footstep: r.footstep,
+                wbc: artemis_wbc::WbcParams::running(),
+            },
             operator: f.operator,
         })
     }
@@ -543,6 +611,12 @@ mod tests {
         table.com.weight = [100.0; 3];
         assert_eq!(c.balance.wbc, table);
         assert!(c.balance.kp.iter().all(|k| *k > 0.0));
+        // The Running column, but for the swing foot's x-y gains (wbc.toml says why).
+        let mut table = artemis_wbc::WbcParams::running();
+        table.swing_foot_position.kp[..2].copy_from_slice(&[1500.0; 2]);
+        table.swing_foot_position.kd[..2].copy_from_slice(&[5.0; 2]);
+        assert_eq!(c.run.wbc, table);
+        assert_eq!((c.run.swing_time, c.run.lift_off_percentage), (0.4, 0.7));
         assert!(c.operator.com_height[0] < c.operator.com_height[1]);
     }
 

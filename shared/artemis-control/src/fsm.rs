@@ -15,14 +15,20 @@
 //! | WALK           | BALANCE       | walking is no longer wanted and WALK has stopped stepping (`walk_stopped`) |
 //! | WALK           | HALT_DAMPING  | safety reports HALT_DAMPING (or goes silent)            |
 //! | WALK           | PASSIVE       | the operator asks for PASSIVE                           |
+//! | WALK           | RUN           | running is wanted (the stepping goes on: RUN is WALK's machine with flight phases) |
+//! | RUN            | WALK          | walking, not running, is wanted                         |
+//! | RUN            | BALANCE       | stepping is no longer wanted and RUN has stopped stepping (`walk_stopped`) |
+//! | RUN            | HALT_DAMPING  | safety reports HALT_DAMPING (or goes silent)            |
+//! | RUN            | PASSIVE       | the operator asks for PASSIVE                           |
 //!
 //! Balance is wanted after an operator BALANCE request (which is also a stand request, so
 //! BALANCE is reached through STAND from PASSIVE), and from start-up when `auto_balance` is
 //! set; a STAND request clears it. A WALK request wants BALANCE and walking, so WALK is reached
 //! through STAND and BALANCE; a BALANCE or STAND request clears walking, and WALK first comes
-//! to a stop in double support. A halt clears walking: after a re-arm the robot balances and
-//! does not walk off on its own. RUN requests are refused by the controller until running
-//! exists.
+//! to a stop in double support. A RUN request wants walking and running: RUN is reached through
+//! BALANCE and WALK, and hands back to WALK on a WALK request without stopping (the walk–run
+//! continuum of Section 4.3.2). A halt clears walking and running: after a re-arm the robot
+//! balances and does not walk or run off on its own.
 //!
 //! A stand request becomes pending on an operator STAND request, on an operator re-arm, and
 //! at start-up when `auto_stand` is set; a PASSIVE request clears it. PASSIVE ignores a latched
@@ -55,6 +61,7 @@ pub struct Fsm {
     stand_pending: bool,
     balance_wanted: bool,
     walk_wanted: bool,
+    run_wanted: bool,
 }
 
 impl Fsm {
@@ -65,6 +72,7 @@ impl Fsm {
             stand_pending: auto_stand,
             balance_wanted: false,
             walk_wanted: false,
+            run_wanted: false,
         }
     }
 
@@ -86,6 +94,11 @@ impl Fsm {
         self.walk_wanted
     }
 
+    /// Whether RUN is wanted once WALK is stepping.
+    pub fn run_wanted(&self) -> bool {
+        self.run_wanted
+    }
+
     /// Current state.
     pub fn state(&self) -> FsmState {
         self.state
@@ -103,20 +116,30 @@ impl Fsm {
                 self.stand_pending = true;
                 self.balance_wanted = false;
                 self.walk_wanted = false;
+                self.run_wanted = false;
             }
             Some(ModeRequest::Balance) => {
                 self.stand_pending = true;
                 self.balance_wanted = true;
                 self.walk_wanted = false;
+                self.run_wanted = false;
             }
             Some(ModeRequest::Walk) => {
                 self.stand_pending = true;
                 self.balance_wanted = true;
                 self.walk_wanted = true;
+                self.run_wanted = false;
+            }
+            Some(ModeRequest::Run) => {
+                self.stand_pending = true;
+                self.balance_wanted = true;
+                self.walk_wanted = true;
+                self.run_wanted = true;
             }
             Some(ModeRequest::Passive) => {
                 self.stand_pending = false;
                 self.walk_wanted = false;
+                self.run_wanted = false;
             }
             _ => {}
         }
@@ -138,11 +161,16 @@ impl Fsm {
             FsmState::Stand if self.balance_wanted && inp.balance_ready => FsmState::Balance,
             FsmState::Balance if self.walk_wanted && inp.walk_ready => FsmState::Walk,
             FsmState::Balance if !self.balance_wanted => FsmState::Stand,
-            FsmState::Walk if !self.walk_wanted && inp.walk_stopped => FsmState::Balance,
+            FsmState::Walk | FsmState::Run if !self.walk_wanted && inp.walk_stopped => {
+                FsmState::Balance
+            }
+            FsmState::Walk if self.walk_wanted && self.run_wanted => FsmState::Run,
+            FsmState::Run if self.walk_wanted && !self.run_wanted => FsmState::Walk,
             s => s,
         };
         if next == FsmState::HaltDamping {
             self.walk_wanted = false;
+            self.run_wanted = false;
         }
         if next == FsmState::Stand {
             self.stand_pending = false;
@@ -355,5 +383,72 @@ mod tests {
             ..HALT
         });
         assert_eq!(g.update(&OK), Some(FsmState::Passive));
+    }
+
+    #[test]
+    fn run_is_reached_through_walk_and_hands_back_without_stopping() {
+        let mut f = Fsm::new(false);
+        let run = FsmInputs {
+            request: Some(ModeRequest::Run),
+            ..OK
+        };
+        assert_eq!(f.update(&run), Some(FsmState::Stand));
+        let settled = FsmInputs {
+            balance_ready: true,
+            ..OK
+        };
+        assert_eq!(f.update(&settled), Some(FsmState::Balance));
+        let ready = FsmInputs {
+            walk_ready: true,
+            ..OK
+        };
+        assert_eq!(f.update(&ready), Some(FsmState::Walk));
+        assert_eq!(f.update(&OK), Some(FsmState::Run), "stepping, then running");
+        // WALK and RUN hand over both ways while stepping.
+        let walk = FsmInputs {
+            request: Some(ModeRequest::Walk),
+            ..OK
+        };
+        assert_eq!(f.update(&walk), Some(FsmState::Walk));
+        assert_eq!(f.update(&run), Some(FsmState::Run));
+        // A balance request stops stepping; RUN stays until stopped, then BALANCE.
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Balance),
+                ..OK
+            }),
+            None
+        );
+        assert_eq!(f.state(), FsmState::Run);
+        let stopped = FsmInputs {
+            walk_stopped: true,
+            ..OK
+        };
+        assert_eq!(f.update(&stopped), Some(FsmState::Balance));
+        assert_eq!(f.update(&ready), None);
+        // A halt clears running: after the re-arm, BALANCE.
+        f.update(&run);
+        f.update(&ready);
+        assert_eq!(f.update(&OK), Some(FsmState::Run));
+        assert_eq!(f.update(&HALT), Some(FsmState::HaltDamping));
+        assert_eq!(
+            f.update(&FsmInputs { rearm: true, ..OK }),
+            Some(FsmState::Stand)
+        );
+        assert_eq!(f.update(&settled), Some(FsmState::Balance));
+        assert_eq!(f.update(&ready), None);
+        assert!(!f.run_wanted());
+        // PASSIVE from RUN is immediate.
+        f.update(&run);
+        f.update(&ready);
+        f.update(&OK);
+        assert_eq!(f.state(), FsmState::Run);
+        assert_eq!(
+            f.update(&FsmInputs {
+                request: Some(ModeRequest::Passive),
+                ..OK
+            }),
+            Some(FsmState::Passive)
+        );
     }
 }

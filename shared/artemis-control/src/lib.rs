@@ -5,8 +5,9 @@
 //! command of the active state. The process (`processes/controller`) only moves messages.
 //!
 //! States now: PASSIVE (no torque), STAND ([`stand`]), BALANCE ([`balance`], the whole-body
-//! controller), WALK ([`walk`], Pseudocode 4 on `artemis-locomotion`'s planners) and
-//! HALT_DAMPING. Running (Section 4.3.2) adds a state here.
+//! controller), WALK ([`walk`], Pseudocode 4 on `artemis-locomotion`'s planners), RUN (the
+//! same stepping machine with a lift-off percentage below 1 and the Running column of
+//! Tables 4.2–4.3, Section 4.3.2) and HALT_DAMPING.
 //!
 //! Threading (Section 3.1.3): the interface part ([`Controller`]) runs every 1 kHz tick; the
 //! estimation and whole-body control part ([`Planner`]) runs at 500 Hz. [`Controller::begin`]
@@ -199,7 +200,7 @@ impl Planner {
         let walk = walk::Walk::new(
             &model,
             wbc,
-            config.walk,
+            (config.walk, config.run),
             config.balance.wbc,
             config.walk.posture,
             (
@@ -280,10 +281,11 @@ impl Planner {
         if p.state != FsmState::Balance {
             self.balance.reset();
         }
-        if p.state != FsmState::Walk {
+        let stepping = matches!(p.state, FsmState::Walk | FsmState::Run);
+        if !stepping {
             self.walk.reset();
         }
-        if !matches!(p.state, FsmState::Balance | FsmState::Walk) {
+        if !(stepping || p.state == FsmState::Balance) {
             return plan;
         }
         let Some(est) = estimate else {
@@ -291,7 +293,7 @@ impl Planner {
             return plan;
         };
         let mut out = JointCommandOut::default();
-        let (info, com_target, com, ok) = if p.state == FsmState::Walk {
+        let (info, com_target, com, ok) = if stepping {
             let (rep, ok) = match self.walk.step(&self.model, p, &est, &mut out) {
                 Ok(r) => (r, true),
                 Err(r) => (r, false),
@@ -305,8 +307,8 @@ impl Planner {
             };
             (rep.info, rep.com_target, rep.com, ok)
         };
-        // Export the QP the behaviour just solved (BALANCE and WALK share the pattern).
-        let wbc = if p.state == FsmState::Walk {
+        // Export the QP the behaviour just solved (BALANCE, WALK and RUN share the pattern).
+        let wbc = if stepping {
             self.walk.wbc_mut()
         } else {
             self.balance.wbc_mut()
@@ -329,6 +331,11 @@ impl Planner {
         }
         plan
     }
+}
+
+/// WALK and RUN: the stepping machine runs.
+fn is_stepping(s: FsmState) -> bool {
+    matches!(s, FsmState::Walk | FsmState::Run)
 }
 
 /// Counters the interface keeps about the plans it received.
@@ -389,6 +396,7 @@ impl Controller {
             active: [false; 4],
             residual: 0.0,
         };
+        let run_lift_off = config.run.lift_off_percentage;
         Ok(Controller {
             model,
             data,
@@ -402,7 +410,11 @@ impl Controller {
             planner: Some(planner),
             plan: None,
             stats: PlanStats::default(),
-            setpoint: Setpoint::default(),
+            // RUN's lift-off percentage until the operator sets one (WALK always uses 1).
+            setpoint: Setpoint {
+                lift_off_percentage: run_lift_off,
+                ..Setpoint::default()
+            },
             clamped: 0,
             refused: None,
             mode_edge: ModeEdge::default(),
@@ -487,10 +499,7 @@ impl Controller {
         }
         // Mode requests arrive as a level; act on changes only.
         fsm.request = fsm.request.and_then(|r| self.mode_edge.update(r));
-        if let Some(r @ ModeRequest::Run) = fsm.request {
-            self.refused = Some(r);
-            fsm.request = None;
-        } else if fsm.request.is_some() {
+        if fsm.request.is_some() {
             self.refused = None;
         }
         let t = inp.time;
@@ -507,22 +516,25 @@ impl Controller {
         fsm.walk_ready = self.fsm.state() == FsmState::Balance
             && t - self.state_since >= self.config.walk.min_balance_time
             && good_plan(FsmState::Balance);
-        fsm.walk_stopped = self.fsm.state() == FsmState::Walk
+        fsm.walk_stopped = matches!(self.fsm.state(), FsmState::Walk | FsmState::Run)
             && self
                 .plan
                 .as_ref()
                 .and_then(|p| p.walk)
                 .is_some_and(|w| w.phase == walk::WalkPhase::Stopped);
         let prev = self.fsm.state();
-        if let Some(next) = self.fsm.update(&fsm) {
+        if let Some(next) = self.fsm.update(&fsm)
+            && !(is_stepping(prev) && is_stepping(next))
+        {
+            // (WALK ↔ RUN is one stepping machine going on: no handover.)
             self.state_since = t;
             if next == FsmState::Stand {
-                self.enter_stand(inp, matches!(prev, FsmState::Balance | FsmState::Walk));
+                self.enter_stand(inp, matches!(prev, FsmState::Balance) || is_stepping(prev));
             }
-            // WALK, and BALANCE after WALK, blend from the command last sent.
+            // WALK, and BALANCE after WALK or RUN, blend from the command last sent.
             self.handover_from = match (prev, next) {
                 (FsmState::Stand, FsmState::Balance) => None,
-                (_, FsmState::Walk | FsmState::Balance) => Some(self.last_out),
+                (_, FsmState::Walk | FsmState::Run | FsmState::Balance) => Some(self.last_out),
                 _ => None,
             };
         }
@@ -531,7 +543,7 @@ impl Controller {
         let mut stand = JointCommandOut::default();
         if matches!(
             self.fsm.state(),
-            FsmState::Stand | FsmState::Balance | FsmState::Walk
+            FsmState::Stand | FsmState::Balance | FsmState::Walk | FsmState::Run
         ) {
             self.stand(inp, &mut stand);
         }
@@ -582,6 +594,7 @@ impl Controller {
             FsmState::Stand => *out = self.stand_cmd,
             FsmState::Balance => self.wbc_behaviour(FsmState::Balance, inp, out),
             FsmState::Walk => self.wbc_behaviour(FsmState::Walk, inp, out),
+            FsmState::Run => self.wbc_behaviour(FsmState::Run, inp, out),
             FsmState::HaltDamping => out.mode = CommandMode::Damping,
             _ => {
                 out.mode = match self.config.passive_mode {
@@ -622,14 +635,16 @@ impl Controller {
         };
     }
 
-    /// BALANCE's or WALK's command: the newest plan, blended in from where the previous
+    /// BALANCE's, WALK's or RUN's command: the newest plan, blended in from where the previous
     /// state left off; STAND's compensation while there is no good plan.
     fn wbc_behaviour(&mut self, state: FsmState, inp: &TickInputs, out: &mut JointCommandOut) {
         let stand = self.handover_from.unwrap_or(self.stand_cmd);
         let plan = self
             .plan
             .as_ref()
-            .filter(|p| p.state == state && !p.fallback)
+            .filter(|p| {
+                (p.state == state || (is_stepping(p.state) && is_stepping(state))) && !p.fallback
+            })
             .and_then(|p| p.command.map(|c| (c, p.time)));
         let Some((mut wbc, t_plan)) = plan else {
             // The WBC failed: STAND's gravity and contact compensation, which is bounded by

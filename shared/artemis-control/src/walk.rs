@@ -25,10 +25,10 @@ use artemis_locomotion::gait::{GaitEvent, GaitScheduler};
 use artemis_locomotion::swing::SwingTrajectory;
 use artemis_model::Model;
 use artemis_model::spatial::{Vec3, rpy_to_matrix};
-use artemis_msgs::CommandMode;
+use artemis_msgs::{CommandMode, FsmState};
 use artemis_wbc::{Ref3, SolveInfo, SwingRef, Wbc, WbcInput, WbcParams, WbcSolution};
 
-use crate::config::WalkConfig;
+use crate::config::{RunConfig, WalkConfig};
 use crate::reference::{Generalized, JointReferences};
 use crate::stand::min_jerk;
 use crate::{JointCommandOut, PlanInput};
@@ -71,6 +71,10 @@ pub struct WalkReport {
     pub velocity: [f64; 3],
     /// Swing QP solve time of this step, s.
     pub swing_solve_time: f64,
+    /// Lift-off percentage in force (1 walking; below 1 the gait has flights, Eq. 3.6).
+    pub lift_off_percentage: f64,
+    /// Swing time of the swings being started, s.
+    pub swing_time: f64,
 }
 
 /// Whether the capture point `c + ċ/ω` lies inside the support polygon of the four contact
@@ -113,6 +117,10 @@ fn capture_point_inside(st: &artemis_wbc::WbcState, _mass: f64, height: f64, mar
 pub struct Walk {
     wbc: Wbc,
     config: WalkConfig,
+    run: RunConfig,
+    run_planner: FootstepPlanner,
+    /// The lift-off percentage in force, slewed toward RUN's set-point (1 in WALK).
+    lift_off: f64,
     double_support: WbcParams,
     filter: CommandFilter,
     gait: GaitScheduler,
@@ -130,6 +138,8 @@ pub struct Walk {
     shift_from: Vec3,
     shift_to: Vec3,
     footstep: Option<Footstep>,
+    /// Each foot's last planned footstep, world.
+    planned: [Option<[f64; 3]>; 2],
     slow_steps: u32,
     /// CoM and time at the last two touchdowns, for the stride-averaged velocity.
     touchdowns: [(Vec3, f64); 2],
@@ -150,7 +160,7 @@ impl Walk {
     pub fn new(
         model: &Model,
         wbc: Wbc,
-        config: WalkConfig,
+        (config, run): (WalkConfig, RunConfig),
         double_support: WbcParams,
         posture: [f64; N_JOINTS],
         (integrator_leak, max_tracking_error): (f64, f64),
@@ -158,6 +168,9 @@ impl Walk {
         Walk {
             wbc,
             config,
+            run,
+            run_planner: FootstepPlanner::new(run.footstep),
+            lift_off: 1.0,
             double_support,
             filter: CommandFilter::new(config.commands),
             gait: GaitScheduler::new(config.gait),
@@ -178,6 +191,7 @@ impl Walk {
             shift_from: Vec3::zeros(),
             shift_to: Vec3::zeros(),
             footstep: None,
+            planned: [None; 2],
             slow_steps: 0,
             touchdowns: [(Vec3::zeros(), 0.0); 2],
             touchdown_count: 0,
@@ -214,6 +228,20 @@ impl Walk {
         }
     }
 
+    /// The swing reference of foot `f` at `time`.
+    fn swing_ref(&self, f: usize, time: f64) -> SwingRef {
+        let s = self.swing[f].sample(time);
+        SwingRef {
+            position: Ref3 {
+                pos: s.pos.into(),
+                vel: s.vel.into(),
+                acc: s.acc.into(),
+            },
+            yaw: s.yaw,
+            yaw_rate: s.yaw_rate,
+        }
+    }
+
     fn set_phase(&mut self, phase: WalkPhase, time: f64) {
         self.phase = phase;
         self.phase_since = time;
@@ -230,8 +258,8 @@ impl Walk {
         self.nominal_height = self.height;
         self.filter.reset([rpy[0], rpy[1], 0.0]);
         self.gait = GaitScheduler::new(self.config.gait);
-        self.gait
-            .set_lift_off_percentage(p.setpoint.lift_off_percentage);
+        // Every gait starts walking; RUN's lift-off percentage slews in from there.
+        self.lift_off = 1.0;
         self.com_height = ComHeightPlanner::new();
         // Step first with the foot on the side of the commanded sideways velocity (left if
         // none): the CoM then shifts onto the other foot.
@@ -243,6 +271,7 @@ impl Walk {
         self.shift_to = centre + (foot - centre) * self.config.start_shift;
         self.shift_to.z = st.com.z;
         self.footstep = None;
+        self.planned = [None; 2];
         self.slow_steps = 0;
         self.touchdown_count = 0;
         self.velocity_correction = [0.0; 2];
@@ -330,8 +359,24 @@ impl Walk {
             }
             _ => {}
         }
+        // RUN: the operator's lift-off percentage, slewed (Section 4.3.2: the walk–run
+        // continuum); WALK, and any stop, return it to 1.
+        let running = p.state == FsmState::Run;
+        let lop_target = if running && !stop {
+            sp.lift_off_percentage
+        } else {
+            1.0
+        };
+        let r = self.run.lift_off_rate * dt;
+        self.lift_off += (lop_target - self.lift_off).clamp(-r, r);
+        self.gait.set_lift_off_percentage(self.lift_off);
+        self.gait.set_swing_time(if running {
+            self.run.swing_time
+        } else {
+            c.gait.swing_time
+        });
+        let walking_gait = self.gait.lift_off_percentage() >= 1.0 - 1e-9;
         if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
-            self.gait.set_lift_off_percentage(sp.lift_off_percentage);
             let contact = est.contact.foot_contact;
             // A touchdown and the next lift-off may fall on one step.
             for _ in 0..2 {
@@ -346,17 +391,27 @@ impl Walk {
                         self.slow_steps = if stop && slow { self.slow_steps + 1 } else { 0 };
                         // Step in place a few steps first: the capture steps only stop a gait
                         // that has settled.
-                        if self.slow_steps > c.settle_steps && self.phase == WalkPhase::Stepping {
+                        // Capture steps need a walking gait: a stop from RUN first brings the
+                        // lift-off percentage back to 1.
+                        if self.slow_steps > c.settle_steps
+                            && self.phase == WalkPhase::Stepping
+                            && walking_gait
+                        {
                             // From now on every step is a capture step, until one ends with
                             // the capture point inside the double support.
                             self.set_phase(WalkPhase::Stopping, time);
                         }
                     }
                     GaitEvent::Touchdown { foot, .. } => {
-                        // Hold the new stance points where they landed (no-slip).
-                        self.stance_points[2 * foot] = st.points[2 * foot];
-                        self.stance_points[2 * foot + 1] = st.points[2 * foot + 1];
-                        self.ground_z = (st.points[2 * foot].z + st.points[2 * foot + 1].z) / 2.0;
+                        // Hold the new stance points where they landed (no-slip), on the
+                        // ground under the lower one: a foot that lands pitched (heel or toe
+                        // first, as after a flight) is flattened onto it, not held pitched.
+                        let z = st.points[2 * foot].z.min(st.points[2 * foot + 1].z);
+                        for k in [2 * foot, 2 * foot + 1] {
+                            self.stance_points[k] = st.points[k];
+                            self.stance_points[k].z = z;
+                        }
+                        self.ground_z = z;
                         self.stride_feedback(st.com, time, cmd.velocity);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
@@ -385,13 +440,39 @@ impl Walk {
         let mut swing_ref = [None, None];
         let mut footstep = None;
         let mut swing_solve_time = 0.0;
+        let lop = self.gait.lift_off_percentage();
+        let flight_time = self.gait.flight_time();
         for f in 0..2 {
             if desired[f] {
                 continue;
             }
             let o = 1 - f;
             let timing = self.gait.timing(f);
+            let heading = self.heading + cmd.yaw_rate * timing.remaining_swing;
+            if !desired[o] && self.gait.timing(o).remaining_swing < timing.remaining_swing {
+                // In flight, and the other foot lands first: this foot lands after that
+                // foot's stance and the next flight. It aims at the nominal stride beyond the
+                // other's footstep until that foot is down and the plan has a pivot.
+                let side = if f == 0 { 1.0 } else { -1.0 };
+                let stride = self.gait.stance_time() + flight_time;
+                let base = self.planned[o].map_or(st.soles[f], |p| p.into());
+                let d = artemis_locomotion::footstep::rot2(
+                    heading,
+                    [cmd.velocity[0] * stride, side * c.footstep.step_width],
+                );
+                let target = [base[0] + d[0], base[1] + d[1], self.ground_z];
+                let _ = self.swing[f].update(time, target, heading);
+                swing_solve_time += self.swing[f].last_solve_time;
+                swing_ref[f] = Some(self.swing_ref(f, time));
+                continue;
+            }
             let stance_sole = (self.stance_points[2 * o] + self.stance_points[2 * o + 1]) / 2.0;
+            // Running: the part of the swing left after the stance foot lifts off.
+            let flight_before_touchdown = if lop < 1.0 - 1e-9 {
+                (timing.remaining_swing - self.gait.time_to_lift_off(o)).max(0.0)
+            } else {
+                0.0
+            };
             let inp = FootstepInput {
                 swing_foot: f,
                 stance: [stance_sole.x, stance_sole.y, self.ground_z],
@@ -401,33 +482,32 @@ impl Walk {
                 mass: model.total_mass,
                 height: self.nominal_height,
                 time_to_touchdown: timing.remaining_swing,
-                next_step_time: self.gait.lift_off_percentage() * self.gait.swing_time(),
+                flight_before_touchdown,
+                next_flight_time: flight_time,
+                next_step_time: self.gait.stance_time().max(1e-3),
                 stance_time: self.gait.stance_time().max(1e-3),
-                heading: self.heading + cmd.yaw_rate * timing.remaining_swing,
+                heading,
                 velocity: [
                     cmd.velocity[0] + self.velocity_correction[0],
                     cmd.velocity[1] + self.velocity_correction[1],
                 ],
             };
-            let fs = if self.phase == WalkPhase::Stopping {
-                self.planner.plan_capture(&inp, c.stop_margin)
+            let planner = if running {
+                &self.run_planner
             } else {
-                self.planner.plan(&inp)
+                &self.planner
+            };
+            let fs = if self.phase == WalkPhase::Stopping {
+                planner.plan_capture(&inp, c.stop_margin)
+            } else {
+                planner.plan(&inp)
             };
             // On a solver failure the previous trajectory is kept.
             let _ = self.swing[f].update(time, fs.position, fs.yaw);
             swing_solve_time += self.swing[f].last_solve_time;
-            let s = self.swing[f].sample(time);
-            swing_ref[f] = Some(SwingRef {
-                position: Ref3 {
-                    pos: s.pos.into(),
-                    vel: s.vel.into(),
-                    acc: s.acc.into(),
-                },
-                yaw: s.yaw,
-                yaw_rate: s.yaw_rate,
-            });
+            swing_ref[f] = Some(self.swing_ref(f, time));
             footstep = Some(fs.position);
+            self.planned[f] = Some(fs.position);
             self.footstep = Some(fs);
         }
 
@@ -464,7 +544,8 @@ impl Walk {
                 let (s, co) = self.heading.sin_cos();
                 let v = cmd.velocity;
                 let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
-                (Vec3::new(st.com.x, st.com.y, z.z), vel, c.wbc)
+                let params = if running { self.run.wbc } else { c.wbc };
+                (Vec3::new(st.com.x, st.com.y, z.z), vel, params)
             }
         };
         let _ = self.wbc.set_params(params);
@@ -500,6 +581,8 @@ impl Walk {
             footstep,
             velocity: [cmd.velocity[0], cmd.velocity[1], cmd.yaw_rate],
             swing_solve_time,
+            lift_off_percentage: self.gait.lift_off_percentage(),
+            swing_time: self.gait.swing_time(),
         };
         let sol = match result {
             Ok(s) => s,

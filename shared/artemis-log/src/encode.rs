@@ -424,6 +424,16 @@ impl LogMessage for ControllerStatus {
             "WALK's filtered velocity command [vx, vy, yaw_rate], heading frame",
             &self.walk_velocity,
         );
+        v.f64(
+            "gait_lift_off",
+            "gait lift-off percentage in force (Eq. 3.6; 1 walking, 0 outside WALK/RUN)",
+            self.gait_lift_off,
+        );
+        v.f64(
+            "gait_swing_time",
+            "gait swing time of the swings being started, s (0 outside WALK/RUN)",
+            self.gait_swing_time,
+        );
         v.f64s(
             "footstep",
             "swinging foot's planned footstep in the world [x, y, z], m",

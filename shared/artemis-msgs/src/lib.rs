@@ -128,7 +128,7 @@ wire_enum! {
         Balance = 3,
         /// Walking (Section 4.3.1).
         Walk = 4,
-        /// Running (Section 4.3.2; not built yet: a request is refused).
+        /// Running (Section 4.3.2): WALK's stepping machine with flight phases.
         Run = 5,
     }
 }
@@ -146,7 +146,7 @@ wire_enum! {
         Balance = 3,
         /// Go to WALK (through BALANCE).
         Walk = 4,
-        /// Go to RUN (refused until RUN exists).
+        /// Go to RUN (through BALANCE and WALK).
         Run = 5,
     }
 }
@@ -416,6 +416,11 @@ message! {
         /// WALK's filtered velocity command `[vx, vy, yaw_rate]`, heading frame (Pseudocode 4
         /// step 2; zero outside WALK).
         pub walk_velocity: [f64; 3],
+        /// The gait's lift-off percentage in force (Eq. 3.6): 1 walking, below 1 the gait
+        /// has flights of `gait_swing_time·(1 − gait_lift_off)` (zero outside WALK and RUN).
+        pub gait_lift_off: f64,
+        /// The gait's swing time for the swings it starts, s (zero outside WALK and RUN).
+        pub gait_swing_time: f64,
         /// The swinging foot's planned footstep in the world, m (zero when no foot swings).
         pub footstep: [f64; 3],
         /// Swing phase `[left, right]` (Section 3.2.2); −1 for a foot in stance or outside WALK.
@@ -802,8 +807,9 @@ const _: () = {
     assert!(size_of::<ImuSample>() == H + 8 + 80);
     assert!(size_of::<JointCommand>() == H + 8 + 5 * J + 8);
     assert!(size_of::<SafetyStatus>() == H + 48 + 8 + 64);
-    // ... + WALK: walk_velocity, footstep (24 each), swing_phase (16).
-    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 48 + 64 + 8 + 8);
+    // ... + WALK: walk_velocity (24), gait lift-off and swing time (16), footstep (24),
+    // swing_phase (16).
+    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 64 + 64 + 8 + 8);
     assert!(size_of::<OperatorCommand>() == H + 64 + 8);
     assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 8);
     assert!(size_of::<SimPush>() == H + 32 + 32);
