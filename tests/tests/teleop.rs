@@ -162,13 +162,14 @@ fn scripted_keys_drive_the_set_point_through_the_supervisor_on_the_boxes_scene()
         "{}",
         out()
     );
-    // RUN does not exist yet: the controller refuses it and the teleop shows that.
-    keys.write_all(b"4").unwrap();
-    let t0 = Instant::now();
-    while !out().contains("controller refused mode Run") {
-        assert!(t0.elapsed() < Duration::from_secs(30), "{}", out());
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    // Velocities to zero (space), then RUN (key 4): the controller goes through WALK to RUN
+    // and runs in place.
+    keys.write_all(b" 4").unwrap();
+    up.wait_for("RUN in force", Duration::from_secs(60), |s| {
+        s.robot
+            .as_ref()
+            .is_some_and(|r| r.controller_state == "Run")
+    });
     // Quit: the velocities go to zero on the way out.
     keys.write_all(b"x").unwrap();
     let t0 = Instant::now();

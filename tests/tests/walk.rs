@@ -7,164 +7,8 @@
 //! the feet touching the ground (`SimGroundTruth::non_foot_contacts`), or safety tripping.
 //! Velocities are measured on ground truth over the last 5 s of each segment.
 
-use std::time::Duration;
-
-use artemis_integration::{OperatorStream, Record, Stack};
-use artemis_msgs::{
-    ControllerStatus, FsmState, ModeRequest, OperatorCommand, SafetyState, SetpointField,
-    SimGroundTruth,
-};
-
-const TIMEOUT: Duration = Duration::from_secs(1500);
-
-/// One stack at a time: two lockstep stacks (sim, safety, a two-thread controller each) on a
-/// 2-core machine starve each other past the lockstep wait, and safety then trips on a stale
-/// command.
-static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-const FALL_HEIGHT: f64 = 0.6;
-
-struct Run {
-    s: Stack,
-    op: OperatorStream,
-    rec: Record,
-    cmd: OperatorCommand,
-}
-
-impl Run {
-    fn start(tag: &str, ticks: u64) -> Run {
-        Run::from_stack(Stack::start_lockstep(tag, ticks, &[]))
-    }
-
-    fn from_stack(s: Stack) -> Run {
-        let op = OperatorStream::new(&s);
-        let mut cmd = OperatorCommand::default();
-        cmd.set_mode_request(ModeRequest::Walk);
-        cmd.fields =
-            SetpointField::Vx as u32 | SetpointField::Vy as u32 | SetpointField::YawRate as u32;
-        Run {
-            s,
-            op,
-            rec: Record::default(),
-            cmd,
-        }
-    }
-
-    fn velocity(&mut self, vx: f64, vy: f64, yaw_rate: f64) {
-        self.cmd.vx = vx;
-        self.cmd.vy = vy;
-        self.cmd.yaw_rate = yaw_rate;
-    }
-
-    /// Runs until ground truth reaches `tick`, the operator command streaming at 10 Hz.
-    fn run_to(&mut self, tick: u64) {
-        self.op
-            .run_to(&mut self.s, &mut self.rec, &mut self.cmd, tick, TIMEOUT);
-    }
-
-    fn first_tick_in(&self, state: FsmState) -> u64 {
-        self.rec
-            .controller
-            .iter()
-            .find(|c| c.state() == Ok(state))
-            .unwrap_or_else(|| {
-                panic!(
-                    "never reached {state:?}: {}\n{}",
-                    self.s.log("controller"),
-                    self.s.log("safety")
-                )
-            })
-            .tick
-    }
-
-    fn statuses(&self, from: u64, to: u64) -> impl Iterator<Item = &ControllerStatus> {
-        self.rec
-            .controller
-            .iter()
-            .filter(move |c| c.tick >= from && c.tick <= to)
-    }
-
-    fn truth(&self, from: u64, to: u64) -> Vec<&SimGroundTruth> {
-        self.rec
-            .truth
-            .iter()
-            .filter(|t| t.header.seq >= from && t.header.seq <= to)
-            .collect()
-    }
-
-    /// No fall and no safety trip up to `until`; the controller in `state` from `from`.
-    fn assert_walking(&self, from: u64, until: u64, state: FsmState) {
-        let trip = self
-            .rec
-            .safety
-            .iter()
-            .find(|st| st.tick <= until && st.state() != Ok(SafetyState::Ok));
-        assert!(
-            trip.is_none(),
-            "safety tripped: {}\n{}",
-            trip.unwrap().reason(),
-            self.s.log("controller")
-        );
-        for t in self.rec.truth.iter().filter(|t| t.header.seq <= until) {
-            assert!(
-                t.base_position[2] > FALL_HEIGHT,
-                "fell: pelvis at {:?} on tick {}",
-                t.base_position,
-                t.header.seq
-            );
-            assert_eq!(
-                t.non_foot_contacts, 0,
-                "fell: a link other than the feet touches the ground on tick {}",
-                t.header.seq
-            );
-        }
-        for c in self.statuses(from, until) {
-            assert_eq!(c.state(), Ok(state), "left {state:?} on tick {}", c.tick);
-        }
-    }
-
-    /// Mean ground-truth velocity `[vx, vy, yaw rate]` (world) over `[from, to]`.
-    fn mean_velocity(&self, from: u64, to: u64) -> [f64; 3] {
-        let tr = self.truth(from, to);
-        let (a, b) = (tr.first().expect("truth"), tr.last().expect("truth"));
-        let dt = (b.header.seq - a.header.seq) as f64 * 1e-3;
-        // Unwrapped yaw over the window.
-        let mut yaw_total = 0.0;
-        for w in tr.windows(2) {
-            let d = yaw(w[1].base_quat) - yaw(w[0].base_quat);
-            yaw_total += (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-                - std::f64::consts::PI;
-        }
-        [
-            (b.base_position[0] - a.base_position[0]) / dt,
-            (b.base_position[1] - a.base_position[1]) / dt,
-            yaw_total / dt,
-        ]
-    }
-
-    /// Touchdowns (desired contact 0 → 1) in `[from, to]`.
-    fn touchdowns(&self, from: u64, to: u64) -> usize {
-        let mut prev: Option<[u8; 2]> = None;
-        let mut n = 0;
-        for c in self.statuses(from, to) {
-            if let Some(p) = prev {
-                n += (0..2)
-                    .filter(|&f| p[f] == 0 && c.desired_contact[f] == 1)
-                    .count();
-            }
-            prev = Some(c.desired_contact);
-        }
-        n
-    }
-}
-
-fn yaw(q: [f64; 4]) -> f64 {
-    let [x, y, z, w] = q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
-
-fn within(measured: f64, wanted: f64, share: f64) -> bool {
-    (measured - wanted).abs() <= share * wanted.abs()
-}
+use artemis_integration::stepping::{ONE_STACK, Session, within};
+use artemis_msgs::{FsmState, ModeRequest};
 
 #[test]
 fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
@@ -172,7 +16,7 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
     // Segment ends, s of sim time after WALK starts.
     const IN_PLACE: f64 = 60.0;
     const SEG: f64 = 12.0;
-    let mut r = Run::start("walk", 200_000);
+    let mut r = Session::start("walk", 200_000);
     r.velocity(0.0, 0.0, 0.0);
     // STAND → BALANCE → WALK (a walk request goes through both).
     r.run_to(6000);
@@ -242,7 +86,7 @@ const PUSH_N: f64 = 40.0;
 #[test]
 fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
-    let mut r = Run::start("walkfast", 200_000);
+    let mut r = Session::start("walkfast", 200_000);
     let mut push =
         r.s.bus
             .publisher::<artemis_msgs::SimPush>()

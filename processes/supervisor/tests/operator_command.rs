@@ -119,7 +119,8 @@ const PITCH_MAX: f64 = 0.2;
 const HEIGHT_RANGE: (f64, f64) = (0.6, 0.9);
 
 /// A controller stand-in at 1 kHz: takes the set fields (clamping pitch and CoM height),
-/// edge-detects the mode level, refuses RUN.
+/// edge-detects the mode level, refuses RUN (standing in for a mode a controller refuses; the
+/// real one accepts RUN).
 fn fake_controller(cfg: &BusConfig) -> Bg {
     let cfg = cfg.clone();
     Bg::spawn(move |stop| {

@@ -86,6 +86,11 @@ pub struct Tick {
     /// led to this tick (computed from tick − 1) and the torque the sim applied in that step.
     /// Simulation logs in Command mode only.
     pub torques: Option<([f64; N_JOINTS], [f64; N_JOINTS])>,
+    /// The gait in force `[lift-off percentage, swing time s]` while WALK or RUN steps.
+    pub gait: Option<[f64; 2]>,
+    /// The controller's estimated base, when the base above is the sim's ground truth (to
+    /// measure the estimator against it).
+    pub estimate: Option<Base>,
 }
 
 /// The log lined up per tick.
@@ -260,6 +265,17 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             }
             _ => None,
         };
+        let gait = cs.get(&seq).and_then(|c| {
+            let (lop, t) = (
+                c["gait_lift_off"].as_f64().unwrap_or(0.0),
+                c["gait_swing_time"].as_f64().unwrap_or(0.0),
+            );
+            (lop > 0.0 && t > 0.0).then_some([lop, t])
+        });
+        let estimate = match base_source {
+            BaseSource::GroundTruth => cs.get(&seq).map(base_of),
+            _ => None,
+        };
         let toe: [f64; 2] = arr(&v["toe_force"]);
         let heel: [f64; 2] = arr(&v["heel_force"]);
         ticks.push(Tick {
@@ -274,6 +290,8 @@ pub fn extract(log: &LogFile) -> Result<Run, AnalysisError> {
             command,
             com_target,
             torques,
+            gait,
+            estimate,
         });
     }
     Ok(Run {
@@ -362,6 +380,15 @@ pub struct Report {
     pub commanded: [Vec<f64>; 3],
     /// Achieved body-frame vx, vy and world yaw rate per tick.
     pub achieved: [Vec<f64>; 3],
+    /// Flight phases from the force sensors (no foot above the contact force):
+    /// `(start s, duration s, planned s)`, the planned flight being `T·(1 − LOP)` (Eq. 3.6)
+    /// of the gait in force at its start (NaN if the controller reported none). Flights cut
+    /// by the window's ends are left out.
+    pub flights: Vec<(f64, f64, f64)>,
+    /// Estimated minus true base velocity, world, norm, m/s (NaN without both).
+    pub estimate_velocity_error: Vec<f64>,
+    /// Estimated minus true base height, m (NaN without both).
+    pub estimate_z_error: Vec<f64>,
     /// Where the base state came from.
     pub base_source: Option<BaseSource>,
     /// Robot mass used for CoT, kg.
@@ -461,12 +488,33 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
         for (series, value) in r.commanded.iter_mut().zip(c) {
             series.push(value);
         }
+        let (ev, ez) = tk.estimate.map_or((f64::NAN, f64::NAN), |e| {
+            let ve = quat_xyzw_to_matrix(e.quat) * Vector3::from(e.lin_vel);
+            ((ve - v_world).norm(), e.position[2] - b.position[2])
+        });
+        r.estimate_velocity_error.push(ev);
+        r.estimate_z_error.push(ez);
         r.achieved[0].push(b.lin_vel[0]);
         r.achieved[1].push(b.lin_vel[1]);
         r.achieved[2].push(w_world.z);
     }
     if any_est {
         r.contact_est = Some(est);
+    }
+    let airborne: Vec<bool> = (0..n)
+        .map(|i| !r.contact_force[0][i] && !r.contact_force[1][i])
+        .collect();
+    let first_t = r.t.first().copied().unwrap_or(0.0);
+    let last_t = r.t.last().copied().unwrap_or(0.0);
+    for (a, b) in metrics::intervals(&r.t, &airborne) {
+        if a <= first_t || b >= last_t {
+            continue;
+        }
+        let i = r.t.partition_point(|&t| t < a).min(n.saturating_sub(1));
+        let planned = run.ticks[i]
+            .gait
+            .map_or(f64::NAN, |[lop, t]| t * (1.0 - lop));
+        r.flights.push((a, b - a, planned));
     }
     r.feedforward_share = (applied_abs > 0.0).then(|| 1.0 - pd_abs / applied_abs);
     r.wbc_solve_time = run.wbc_solves.iter().map(|s| s.1).collect();
@@ -549,6 +597,11 @@ impl Report {
         row("CoM z velocity [m/s]", &self.com_vz);
         row("CoM - WBC target, horizontal [m]", &self.com_error_xy);
         row("CoM - WBC target, vertical [m]", &self.com_error_z);
+        row(
+            "estimate - truth, velocity [m/s]",
+            &self.estimate_velocity_error,
+        );
+        row("estimate - truth, base z [m]", &self.estimate_z_error);
         for (k, name) in ["vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"]
             .iter()
             .enumerate()
@@ -596,6 +649,38 @@ impl Report {
             self.feedforward_share
                 .map_or("-".into(), |f| format!("{:.1} %", 100.0 * f))
         );
+        if !self.flights.is_empty() {
+            let d: Vec<f64> = self.flights.iter().map(|f| f.1).collect();
+            let p: Vec<f64> = self.flights.iter().map(|f| f.2).collect();
+            let (dm, dmin, dmax) = stats(&d);
+            let (pm, _, _) = stats(&p);
+            s += &format!(
+                "flights (force sensors): {} , duration mean {} s (min {:.3}, max {:.3}), planned T(1 - LOP) mean {} s\n",
+                self.flights.len(),
+                fmt(dm),
+                dmin,
+                dmax,
+                fmt(pm)
+            );
+            // The estimator through flight (Section 4.1): no contact points in the filter.
+            let (air, ground): (Vec<usize>, Vec<usize>) = (0..self.t.len())
+                .filter(|&i| self.estimate_velocity_error[i].is_finite())
+                .partition(|&i| !self.contact_force[0][i] && !self.contact_force[1][i]);
+            let rms = |ix: &[usize]| {
+                (!ix.is_empty()).then(|| {
+                    (ix.iter()
+                        .map(|&i| self.estimate_velocity_error[i].powi(2))
+                        .sum::<f64>()
+                        / ix.len() as f64)
+                        .sqrt()
+                })
+            };
+            s += &format!(
+                "estimator velocity error RMS: in flight {} m/s, in contact {} m/s\n",
+                fmt(rms(&air)),
+                fmt(rms(&ground))
+            );
+        }
         let hist: Vec<String> = self.pgm_histogram.iter().map(|c| c.to_string()).collect();
         s += &format!(
             "PGM histogram over [0, 1], {} bins: {}\n",

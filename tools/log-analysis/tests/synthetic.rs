@@ -356,3 +356,61 @@ fn com_error_against_the_wbc_target_and_feedforward_share_are_measured() {
     assert!(run.window(5.0, 6.0).ticks.is_empty());
     let _ = std::fs::remove_file(path);
 }
+
+#[test]
+fn flights_are_timed_from_the_force_sensors_against_the_planned_flight() {
+    let model = artemis_model::load_default().unwrap();
+    let path = tmp("flight.mcap");
+    let mut w =
+        LogWriter::create(&path, &WriterOptions::default(), None, 0, BTreeMap::new()).unwrap();
+    // A 0.28 s stride: one foot loaded 0.18 s, then 0.10 s with no load, alternating feet.
+    // The gait reports LOP 0.7 and swing time 0.4 s: 0.12 s planned.
+    for k in 1..=3000u64 {
+        let stamp = 5_000_000_000 + k * 1_000_000;
+        let phase = k % 280;
+        let foot = ((k / 280) % 2) as usize;
+        let mut g = SimGroundTruth::default();
+        g.header.seq = k;
+        g.header.stamp_ns = stamp;
+        g.base_position = [0.0, 0.0, 1.0];
+        g.base_quat = [0.0, 0.0, 0.0, 1.0];
+        g.base_lin_vel = [1.0, 0.0, 0.0];
+        w.sim_ground_truth(&g).unwrap();
+        let mut cs = ControllerStatus::default();
+        cs.header.seq = k;
+        cs.header.stamp_ns = stamp;
+        cs.tick = k;
+        cs.gait_lift_off = 0.7;
+        cs.gait_swing_time = 0.4;
+        // The estimate: 0.1 m/s off in flight, exact in contact.
+        cs.base_position = [0.0, 0.0, 1.0];
+        cs.base_quat = [0.0, 0.0, 0.0, 1.0];
+        cs.base_lin_vel = [if phase >= 180 { 1.1 } else { 1.0 }, 0.0, 0.0];
+        w.controller_status(&cs).unwrap();
+        let mut j = JointState::default();
+        j.header.seq = k;
+        j.header.stamp_ns = stamp;
+        j.robot_time_ns = k * 1_000_000;
+        if phase < 180 {
+            j.toe_force[foot] = 300.0;
+            j.heel_force[foot] = 100.0;
+        }
+        w.joint_state(&j).unwrap();
+    }
+    let sum = w.summary();
+    w.finish(&sum).unwrap();
+    let run = extract(&read_file(&path).unwrap()).unwrap();
+    let r = analyze(&run, &model, &Options::default()).unwrap();
+    // 3000 ticks hold 10 full strides; the last flight is cut by the end.
+    assert_eq!(r.flights.len(), 10, "{:?}", r.flights);
+    for &(_, d, planned) in &r.flights {
+        assert!((d - 0.1).abs() < 1.5e-3, "flight {d}");
+        assert!((planned - 0.12).abs() < 1e-12, "planned {planned}");
+    }
+    let table = r.table();
+    assert!(table.contains("flights (force sensors): 10"), "{table}");
+    assert!(
+        table.contains("in flight 0.1000 m/s, in contact 0.0000 m/s"),
+        "{table}"
+    );
+}

@@ -1,0 +1,127 @@
+//! RUN in lockstep MuJoCo with the state estimate in the loop (Section 4.3.2): the walking
+//! stack with a lift-off percentage below 1 (Eq. 3.6), the flight-aware footstep planner and
+//! the Running column of Tables 4.2–4.3.
+//!
+//! Flights are read from the sim's true contact forces (toe and heel sensors), not from the
+//! controller's estimate. Velocities are measured on ground truth.
+
+use artemis_integration::Stack;
+use artemis_integration::stepping::{ONE_STACK, Session, within};
+use artemis_msgs::{FsmState, ModeRequest, SetpointField};
+
+/// A foot with less than this on both sensors is off the ground, N.
+const AIRBORNE_N: f64 = 20.0;
+/// RUN's default gait (`config/controller.toml` `[run]`): swing 0.4 s, lift-off 0.7, so a
+/// stride is 0.28 s with a planned flight of 0.12 s (Figure 4.18).
+const STRIDE: f64 = 0.28;
+const PLANNED_FLIGHT: f64 = 0.12;
+
+fn session(tag: &str, ticks: u64) -> Session {
+    let mut s = Stack::start_lockstep(tag, ticks, &[]);
+    s.record_joints();
+    Session::from_stack(s)
+}
+
+/// Mean flight in s, and the number of flights, in `[from, to]`.
+fn flight_stats(r: &Session, from: u64, to: u64) -> (f64, usize) {
+    let f = r.flights(from, to, AIRBORNE_N);
+    let mean = f.iter().map(|x| x.1 as f64 * 1e-3).sum::<f64>() / f.len().max(1) as f64;
+    (mean, f.len())
+}
+
+#[test]
+fn runs_in_place_with_flight_phases_then_forward() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut r = session("run", 100_000);
+    r.cmd.set_mode_request(ModeRequest::Run);
+    r.velocity(0.0, 0.0, 0.0);
+    // STAND → BALANCE → WALK → RUN.
+    r.run_to(6000);
+    let t0 = r.first_tick_in(FsmState::Run);
+    let at = |s: f64| t0 + (s * 1000.0) as u64;
+    // The lift-off percentage slews from 1 to 0.7 in 0.6 s; then 30 s in place.
+    r.run_to(at(31.0));
+    r.assert_walking(t0, at(31.0), FsmState::Run);
+    let lops: Vec<f64> = r
+        .statuses(at(1.0), at(31.0))
+        .map(|c| c.gait_lift_off)
+        .collect();
+    assert!(
+        lops.iter().all(|l| (l - 0.7).abs() < 1e-9),
+        "lift-off percentage in force: {:?}",
+        lops.iter().find(|l| (*l - 0.7).abs() >= 1e-9)
+    );
+    let (mean, n) = flight_stats(&r, at(1.0), at(31.0));
+    eprintln!("in place: {n} flights in 30 s, mean {mean:.3} s (planned {PLANNED_FLIGHT} s)");
+    // One flight per stride; early touchdowns make them shorter than planned (Figure 4.18
+    // shows the same on the robot), but each is a real flight.
+    assert!(n as f64 >= 0.8 * 30.0 / STRIDE, "{n} flights in 30 s");
+    assert!(
+        mean > 0.04 && mean < PLANNED_FLIGHT + 0.02,
+        "mean flight {mean} s"
+    );
+    let v = r.mean_velocity(at(16.0), at(31.0));
+    assert!(
+        v[0].hypot(v[1]) < 0.1,
+        "drift while running in place: {v:?}"
+    );
+
+    // Forward: the command slews at 0.3 m/s², then holds 10 s.
+    let mut end = 31.0;
+    for speed in [0.5, 1.0] {
+        r.velocity(speed, 0.0, 0.0);
+        end += speed / 0.3 + 2.0;
+        r.run_to(at(end));
+        end += 10.0;
+        r.run_to(at(end));
+        r.assert_walking(t0, at(end), FsmState::Run);
+        let v = r.mean_velocity(at(end - 10.0), at(end));
+        let (mean, n) = flight_stats(&r, at(end - 10.0), at(end));
+        eprintln!("{speed} m/s: measured {v:.3?} over 10 s; {n} flights, mean {mean:.3} s");
+        assert!(
+            within(v[0], speed, 0.1),
+            "commanded {speed}, measured {v:?}"
+        );
+        assert!(n as f64 >= 0.8 * 10.0 / STRIDE, "{n} flights in 10 s");
+    }
+}
+
+#[test]
+fn walk_run_walk_five_times_without_a_stop() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut r = session("walkrun", 100_000);
+    // Lift-off percentage set explicitly, as `artemis command --mode run --lift-off 0.7` does.
+    r.cmd.lift_off_percentage = 0.7;
+    r.cmd.fields |= SetpointField::LiftOff as u32;
+    r.velocity(0.0, 0.0, 0.0);
+    r.run_to(6000);
+    let t0 = r.first_tick_in(FsmState::Walk);
+    let at = |s: f64| t0 + (s * 1000.0) as u64;
+    r.velocity(0.5, 0.0, 0.0);
+    let mut end = 5.0;
+    r.run_to(at(end));
+    for k in 0..5 {
+        for (mode, state) in [
+            (ModeRequest::Run, FsmState::Run),
+            (ModeRequest::Walk, FsmState::Walk),
+        ] {
+            r.cmd.set_mode_request(mode);
+            end += 6.0;
+            r.run_to(at(end));
+            r.assert_stepping(t0, at(end), &[FsmState::Walk, FsmState::Run]);
+            let last = r.statuses(at(end - 0.1), at(end)).last().expect("status");
+            assert_eq!(last.state(), Ok(state), "cycle {k}");
+            // After the 0.6 s slew of the lift-off percentage: flights running, none walking.
+            let (_, n) = flight_stats(&r, at(end - 4.0), at(end));
+            eprintln!("cycle {k} {state:?}: {n} flights in the last 4 s");
+            if state == FsmState::Run {
+                assert!(n as f64 >= 0.8 * 4.0 / STRIDE, "cycle {k}: {n} flights");
+            } else {
+                assert_eq!(n, 0, "cycle {k}: flights while walking");
+            }
+        }
+    }
+    let v = r.mean_velocity(at(5.0), at(end));
+    eprintln!("mean velocity over the 5 cycles {v:.3?}");
+    assert!(within(v[0], 0.5, 0.15), "{v:?}");
+}
