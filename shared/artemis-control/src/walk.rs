@@ -75,6 +75,8 @@ pub struct WalkReport {
     pub lift_off_percentage: f64,
     /// Swing time of the swings being started, s.
     pub swing_time: f64,
+    /// The stride-velocity correction of the gait in force, heading frame, m/s.
+    pub velocity_correction: [f64; 2],
 }
 
 /// Whether the capture point `c + ċ/ω` lies inside the support polygon of the four contact
@@ -121,6 +123,8 @@ pub struct Walk {
     run_planner: FootstepPlanner,
     /// The lift-off percentage in force, slewed toward RUN's set-point (1 in WALK).
     lift_off: f64,
+    /// RUN was asked for since the gait started: RUN's swing time stays in force.
+    ran: bool,
     double_support: WbcParams,
     filter: CommandFilter,
     gait: GaitScheduler,
@@ -145,7 +149,9 @@ pub struct Walk {
     touchdowns: [(Vec3, f64); 2],
     touchdown_count: u32,
     /// Velocity correction from the stride-averaged velocity error, heading frame.
-    velocity_correction: [f64; 2],
+    /// One per gait (`[walking, running]`): each planner configuration leaves its own offset,
+    /// so a switch between WALK and RUN does not carry one gait's correction into the other.
+    velocity_correction: [[f64; 2]; 2],
     refs: JointReferences,
     last_time: f64,
     state: Generalized,
@@ -171,6 +177,7 @@ impl Walk {
             run,
             run_planner: FootstepPlanner::new(run.footstep),
             lift_off: 1.0,
+            ran: false,
             double_support,
             filter: CommandFilter::new(config.commands),
             gait: GaitScheduler::new(config.gait),
@@ -195,7 +202,7 @@ impl Walk {
             slow_steps: 0,
             touchdowns: [(Vec3::zeros(), 0.0); 2],
             touchdown_count: 0,
-            velocity_correction: [0.0; 2],
+            velocity_correction: [[0.0; 2]; 2],
             refs: JointReferences::new(model, integrator_leak, max_tracking_error),
             last_time: 0.0,
             state: Generalized::new(model),
@@ -260,6 +267,7 @@ impl Walk {
         self.gait = GaitScheduler::new(self.config.gait);
         // Every gait starts walking; RUN's lift-off percentage slews in from there.
         self.lift_off = 1.0;
+        self.ran = false;
         self.com_height = ComHeightPlanner::new();
         // Step first with the foot on the side of the commanded sideways velocity (left if
         // none): the CoM then shifts onto the other foot.
@@ -274,7 +282,7 @@ impl Walk {
         self.planned = [None; 2];
         self.slow_steps = 0;
         self.touchdown_count = 0;
-        self.velocity_correction = [0.0; 2];
+        self.velocity_correction = [[0.0; 2]; 2];
         self.refs.start(&p.inputs.q, &p.inputs.dq);
         self.last_time = time;
         self.set_phase(WalkPhase::Shift, time);
@@ -284,7 +292,7 @@ impl Walk {
     /// lateral sway cancels) against the command, integrated into a bounded correction of
     /// the velocity the footstep planner aims for. The planners' models (ALIP: massless legs,
     /// no ankle torque) leave a steady velocity offset on this robot; this removes it.
-    fn stride_feedback(&mut self, com: Vec3, time: f64, cmd: [f64; 2]) {
+    fn stride_feedback(&mut self, com: Vec3, time: f64, cmd: [f64; 2], flight_gait: bool) {
         let (old, t_old) = self.touchdowns[0];
         self.touchdowns = [self.touchdowns[1], (com, time)];
         self.touchdown_count += 1;
@@ -297,9 +305,9 @@ impl Walk {
         let v = [c * d.x + s * d.y, -s * d.x + c * d.y];
         let g = self.config.stride_velocity_gain;
         let m = self.config.max_velocity_correction;
+        let c = &mut self.velocity_correction[usize::from(flight_gait)];
         for k in 0..2 {
-            self.velocity_correction[k] =
-                (self.velocity_correction[k] + g * (cmd[k] - v[k])).clamp(-m, m);
+            c[k] = (c[k] + g * (cmd[k] - v[k])).clamp(-m, m);
         }
     }
 
@@ -370,12 +378,22 @@ impl Walk {
         let r = self.run.lift_off_rate * dt;
         self.lift_off += (lop_target - self.lift_off).clamp(-r, r);
         self.gait.set_lift_off_percentage(self.lift_off);
-        self.gait.set_swing_time(if running {
+        let walking_gait = self.gait.lift_off_percentage() >= 1.0 - 1e-9;
+        // RUN's swing time from the run request on, and kept back in WALK until the gait
+        // stops: going back to WALK's longer swings on the way out of RUN made the first
+        // walking strides irregular (in-process: a fall within 3 s of 4 of 4 RUN -> WALK
+        // switches, in place and at 0.5 m/s; none with the swing time kept).
+        self.ran |= running;
+        self.gait.set_swing_time(if self.ran {
             self.run.swing_time
         } else {
             c.gait.swing_time
         });
-        let walking_gait = self.gait.lift_off_percentage() >= 1.0 - 1e-9;
+        // The Running column, RUN's footstep limits and its velocity correction apply while
+        // the gait has flights, not from the FSM's switch: back in WALK the stance arcs of the
+        // slewing lift-off percentage still need the running CoM height gains (with the
+        // Walking column there the CoM sank 9 cm and the knee bent to 1.6 rad).
+        let flight_gait = !walking_gait;
         if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
             let contact = est.contact.foot_contact;
             // A touchdown and the next lift-off may fall on one step.
@@ -412,7 +430,7 @@ impl Walk {
                             self.stance_points[k].z = z;
                         }
                         self.ground_z = z;
-                        self.stride_feedback(st.com, time, cmd.velocity);
+                        self.stride_feedback(st.com, time, cmd.velocity, flight_gait);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
                                 &st,
@@ -488,11 +506,11 @@ impl Walk {
                 stance_time: self.gait.stance_time().max(1e-3),
                 heading,
                 velocity: [
-                    cmd.velocity[0] + self.velocity_correction[0],
-                    cmd.velocity[1] + self.velocity_correction[1],
+                    cmd.velocity[0] + self.velocity_correction[usize::from(flight_gait)][0],
+                    cmd.velocity[1] + self.velocity_correction[usize::from(flight_gait)][1],
                 ],
             };
-            let planner = if running {
+            let planner = if flight_gait {
                 &self.run_planner
             } else {
                 &self.planner
@@ -544,7 +562,7 @@ impl Walk {
                 let (s, co) = self.heading.sin_cos();
                 let v = cmd.velocity;
                 let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
-                let params = if running { self.run.wbc } else { c.wbc };
+                let params = if flight_gait { self.run.wbc } else { c.wbc };
                 (Vec3::new(st.com.x, st.com.y, z.z), vel, params)
             }
         };
@@ -583,6 +601,7 @@ impl Walk {
             swing_solve_time,
             lift_off_percentage: self.gait.lift_off_percentage(),
             swing_time: self.gait.swing_time(),
+            velocity_correction: self.velocity_correction[usize::from(flight_gait)],
         };
         let sol = match result {
             Ok(s) => s,
