@@ -7,8 +7,8 @@
 #           running in place
 #   34 s    vx 0.5 m/s;  40 s WALK, 46 s RUN, 52 s WALK, 58 s RUN (the walk-run continuum:
 #           the lift-off percentage slews between 1 and 0.7 without a stop)
-#   64 s    vx 1.0    76 s  1.2    88 s  1.4 m/s (each held about 10 s after its slew)
-#   100 s   stop; the log is written to LOG (default logs/run.mcap) and analysed into LOG's
+#   64 s    vx 1.0    76 s  1.2 m/s (each held about 10 s after its slew)
+#   88 s    stop (a ramp to 1.4 m/s tripped the left ankle pitch limit 0.4 s in); the log is written to LOG (default logs/run.mcap) and analysed into LOG's
 #           folder (`artemis-analyze LOG --out DIR`; `--from S --to S` analyses one phase).
 # Usage: tools/run-run.sh [LOG]   (needs `cargo build --release --bins`)
 set -euo pipefail
@@ -33,10 +33,10 @@ for step in "40000 walk" "46000 run" "52000 walk" "58000 run"; do
     at "$t"
     "${sup[@]}" command --mode "$mode" >/dev/null || true
 done
-for step in "64000 1.0" "76000 1.2" "88000 1.4"; do
+for step in "64000 1.0" "76000 1.2"; do
     read -r t vx <<<"$step"
     at "$t"
     "${sup[@]}" command --vx "$vx" >/dev/null
 done
-at 100000
+at 88000
 lockstep_finish

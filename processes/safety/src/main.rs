@@ -239,7 +239,7 @@ fn run() -> Result<(), String> {
             }
             while let Ok(Some(s)) = ctl_sub.receive() {
                 tracker.on_controller_status();
-                suite.set_behaviour(wire::behaviour(s.state()));
+                suite.set_behaviour(wire::behaviour(&s));
             }
             while let Ok(Some(m)) = imu_sub.receive() {
                 tracker.on_imu(&wire::imu(&m));

@@ -47,9 +47,12 @@ pub fn command(m: &JointCommand) -> CommandView {
     }
 }
 
-/// Threshold set for the controller's FSM state.
-pub fn behaviour(s: Result<FsmState, artemis_msgs::InvalidEnum>) -> Behaviour {
-    match s {
+/// Threshold set for the controller's FSM state and gait: WALK whose gait still has flights
+/// (the lift-off percentage slewing back to 1 after RUN) counts as running.
+pub fn behaviour(s: &artemis_msgs::ControllerStatus) -> Behaviour {
+    let flights = s.gait_lift_off > 0.0 && s.gait_lift_off < 1.0 - 1e-9;
+    match s.state() {
+        Ok(FsmState::Walk) if flights => Behaviour::Running,
         Ok(FsmState::Walk) => Behaviour::Walking,
         Ok(FsmState::Run) => Behaviour::Running,
         Ok(FsmState::Balance) => Behaviour::Balancing,
@@ -193,6 +196,26 @@ pub fn status(
 mod tests {
     use super::*;
     use artemis_safety::{Quantity, Rule};
+
+    #[test]
+    fn walking_with_flights_left_uses_the_running_thresholds() {
+        let mut c = artemis_msgs::ControllerStatus {
+            state: FsmState::Walk.as_u8(),
+            gait_lift_off: 1.0,
+            ..Default::default()
+        };
+        assert_eq!(behaviour(&c), Behaviour::Walking);
+        c.gait_lift_off = 0.85;
+        assert_eq!(behaviour(&c), Behaviour::Running);
+        c.state = FsmState::Run.as_u8();
+        c.gait_lift_off = 1.0;
+        assert_eq!(behaviour(&c), Behaviour::Running);
+        c.state = FsmState::Balance.as_u8();
+        c.gait_lift_off = 0.0;
+        assert_eq!(behaviour(&c), Behaviour::Balancing);
+        c.state = 200;
+        assert_eq!(behaviour(&c), Behaviour::Standing);
+    }
 
     #[test]
     fn warnings_are_logged_on_change_only_and_bounded() {

@@ -385,6 +385,9 @@ pub struct Report {
     /// of the gait in force at its start (NaN if the controller reported none). Flights cut
     /// by the window's ends are left out.
     pub flights: Vec<(f64, f64, f64)>,
+    /// Knee pitch torque `[left, right]`, N·m (measured; sim: applied): Figure 4.21 compares
+    /// running's stance knee torque with walking's.
+    pub knee_torque: [Vec<f64>; 2],
     /// Estimated minus true base velocity, world, norm, m/s (NaN without both).
     pub estimate_velocity_error: Vec<f64>,
     /// Estimated minus true base height, m (NaN without both).
@@ -422,6 +425,10 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
     let hips = [
         jmap[artemis_joints::joint_index("left_hip_pitch").unwrap_or(2)] + 1,
         jmap[artemis_joints::joint_index("right_hip_pitch").unwrap_or(7)] + 1,
+    ];
+    let knees = [
+        artemis_joints::joint_index("left_knee_pitch").unwrap_or(3),
+        artemis_joints::joint_index("right_knee_pitch").unwrap_or(8),
     ];
     let mut data = Data::new(model);
     let mut q = model.neutral();
@@ -493,6 +500,9 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
             ((ve - v_world).norm(), e.position[2] - b.position[2])
         });
         r.estimate_velocity_error.push(ev);
+        for (series, &k) in r.knee_torque.iter_mut().zip(&knees) {
+            series.push(tk.tau[k]);
+        }
         r.estimate_z_error.push(ez);
         r.achieved[0].push(b.lin_vel[0]);
         r.achieved[1].push(b.lin_vel[1]);
@@ -602,6 +612,8 @@ impl Report {
             &self.estimate_velocity_error,
         );
         row("estimate - truth, base z [m]", &self.estimate_z_error);
+        row("left knee pitch torque [N m]", &self.knee_torque[0]);
+        row("right knee pitch torque [N m]", &self.knee_torque[1]);
         for (k, name) in ["vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"]
             .iter()
             .enumerate()
