@@ -185,7 +185,8 @@ pub struct Thresholds {
 pub struct CollisionConfig {
     /// Convex shapes per link (`models/artemis-collision.toml`).
     pub shapes: PathBuf,
-    /// Link pairs never checked (Appendix A), by URDF link name. Adjacent links are skipped too.
+    /// Extra link pairs never checked, on top of the shape file's Appendix A list (tests and
+    /// tools; `safety.toml` sets none, so safety and MuJoCo skip the same pairs).
     pub ignore: Vec<(String, String)>,
 }
 
@@ -398,24 +399,16 @@ fn collision_config(t: &toml::Table, origin: &str) -> Result<CollisionConfig, Co
     for (k, v) in t {
         match (k.as_str(), v) {
             ("shapes", toml::Value::String(s)) => c.shapes = PathBuf::from(s),
-            ("ignore", toml::Value::Array(pairs)) => {
-                for (i, p) in pairs.iter().enumerate() {
-                    match p.as_array().map(|a| a.as_slice()) {
-                        Some([toml::Value::String(a), toml::Value::String(b)]) => {
-                            c.ignore.push((a.clone(), b.clone()))
-                        }
-                        _ => {
-                            return Err(err(format!(
-                                "ignore[{i}] = {p}: expected a pair of link names [\"a\", \"b\"]"
-                            )));
-                        }
-                    }
-                }
+            // One list for safety and MuJoCo: a second one here could drift from the MJCF.
+            ("ignore", _) => {
+                return Err(err(
+                    "`ignore` moved to [self_collision] in models/source/artemis-tables.toml \
+                     (the generator writes it into the shape file and the MJCF)"
+                        .into(),
+                ));
             }
-            ("shapes" | "ignore", _) => {
-                return Err(err(format!(
-                    "`{k}` has the wrong type (shapes: string path, ignore: array of name pairs)"
-                )));
+            ("shapes", _) => {
+                return Err(err(format!("`{k}` has the wrong type (a string path)")));
             }
             _ => return Err(err(format!("unknown key `{k}`"))),
         }
@@ -583,6 +576,15 @@ joint_state_max_age_ms = 500.0
             .unwrap_err()
             .to_string();
         assert!(e.contains("dancing"), "{e}");
+    }
+
+    #[test]
+    fn an_ignore_list_in_the_safety_config_points_to_the_one_source() {
+        let two = format!("{SAMPLE}\n[collision]\nignore = [[\"body\", \"left_hip\"]]\n");
+        let e = SafetyConfig::from_toml_str(&two, "t", false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("artemis-tables.toml"), "{e}");
     }
 
     #[test]

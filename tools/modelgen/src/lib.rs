@@ -158,6 +158,8 @@ pub struct Description {
     pub shapes: Vec<(String, Shape, bool)>,
     /// Keyframes: name and joint values in canonical order.
     pub keyframes: Vec<(String, [f64; 20])>,
+    /// Link pairs never checked for self-collision (Appendix A), in table order.
+    pub ignore: Vec<(String, String)>,
 }
 
 impl Description {
@@ -463,12 +465,25 @@ pub fn describe(tables: &Tables) -> Result<Description, GenError> {
         keyframes.push((k.name.clone(), q));
     }
 
+    let mut ignore = Vec::new();
+    for [a, b] in &tables.self_collision.ignore {
+        for n in [a, b] {
+            if !shapes.iter().any(|(l, _, _)| l == n) {
+                return Err(inc(format!(
+                    "[self_collision] ignore pair ({a:?}, {b:?}): link `{n}` has no collision shape"
+                )));
+            }
+        }
+        ignore.push((a.clone(), b.clone()));
+    }
+
     Ok(Description {
         frames,
         inertials,
         joints,
         shapes,
         keyframes,
+        ignore,
     })
 }
 
@@ -528,6 +543,13 @@ fn collision_toml(desc: &Description) -> String {
         "# V-HACD decomposition of Section 3.1.2 (no CAD is public); see models/README.md.\n",
     );
     s.push_str("# `line_foot = true` marks the heel-to-toe capsule that touches the ground.\n");
+    s.push_str("# `ignore`: link pairs never checked (Appendix A); models/artemis.xml excludes the same\n");
+    s.push_str("# pairs from MuJoCo's self-collision. Adjacent links are skipped anyway.\n");
+    s.push_str("ignore = [\n");
+    for (a, b) in &desc.ignore {
+        let _ = writeln!(s, "  [\"{a}\", \"{b}\"],");
+    }
+    s.push_str("]\n");
     for (link, shape, foot) in &desc.shapes {
         let _ = writeln!(s, "\n[[shape]]\nlink = \"{link}\"");
         match shape {

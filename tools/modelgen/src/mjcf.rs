@@ -150,6 +150,27 @@ fn write_body(
     Ok(())
 }
 
+/// `<contact><exclude>` for the ignored link pairs, by the bodies that carry their shapes. Pairs on
+/// one body never collide and parent-child bodies are filtered by MuJoCo itself.
+fn write_excludes(out: &mut String, desc: &Description) {
+    let mut seen: Vec<(String, String)> = Vec::new();
+    for (a, b) in &desc.ignore {
+        let (ba, bb) = (desc.moving_parent(a), desc.moving_parent(b));
+        if ba == bb || seen.iter().any(|(x, y)| (x == ba && y == bb) || (x == bb && y == ba)) {
+            continue;
+        }
+        seen.push((ba.to_string(), bb.to_string()));
+    }
+    if seen.is_empty() {
+        return;
+    }
+    out.push_str("  <contact>\n");
+    for (a, b) in &seen {
+        let _ = writeln!(out, "    <exclude body1=\"{a}\" body2=\"{b}\"/>");
+    }
+    out.push_str("  </contact>\n");
+}
+
 /// Base height that puts the lowest toe or heel on the floor for joint values `joints`.
 fn standing_height(model: &Model, joints: &[f64; 20]) -> Result<f64, GenError> {
     let mut data = Data::new(model);
@@ -174,8 +195,9 @@ pub fn write(desc: &Description, model: &Model) -> Result<String, GenError> {
     );
     s.push_str("     Same kinematics and inertia as artemis.urdf. Joint armature = reflected inertia (Table 4.5),\n");
     s.push_str("     joint range = hard limits where Appendix C gives them, motors clamp at the soft torque limits.\n");
-    s.push_str("     Robot geoms collide with the floor only (contype 1, conaffinity 0); the safety process checks\n");
-    s.push_str("     self-collision from the same shapes (artemis-collision.toml). -->\n");
+    s.push_str("     Robot geoms collide with the floor (bit 1) and with each other (bit 2: contype 3, conaffinity 2)\n");
+    s.push_str("     except adjacent links (MuJoCo's parent filter) and the Appendix A pairs in <contact>, the list\n");
+    s.push_str("     the safety process's self-collision check reads from artemis-collision.toml. -->\n");
     s.push_str("<mujoco model=\"artemis\">\n");
     s.push_str("  <compiler angle=\"radian\" autolimits=\"true\"/>\n");
     let _ = writeln!(
@@ -185,7 +207,7 @@ pub fn write(desc: &Description, model: &Model) -> Result<String, GenError> {
     );
     s.push_str("  <statistic center=\"0 0 0.7\" extent=\"1.5\"/>\n");
     s.push_str("  <default>\n");
-    s.push_str("    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"1 0.005 0.0001\" rgba=\"0.75 0.75 0.78 1\"/>\n");
+    s.push_str("    <geom contype=\"3\" conaffinity=\"2\" condim=\"3\" friction=\"1 0.005 0.0001\" rgba=\"0.75 0.75 0.78 1\"/>\n");
     s.push_str("    <default class=\"collision\"/>\n");
     s.push_str("    <default class=\"foot\">\n      <geom rgba=\"0.15 0.15 0.15 1\" priority=\"1\" solref=\"0.005 1\"/>\n    </default>\n");
     s.push_str("  </default>\n");
@@ -206,6 +228,7 @@ pub fn write(desc: &Description, model: &Model) -> Result<String, GenError> {
     write_body(&mut s, desc, "body", 2)?;
     s.push_str("    </body>\n");
     s.push_str("  </worldbody>\n");
+    write_excludes(&mut s, desc);
     s.push_str("  <actuator>\n");
     for j in &desc.joints {
         let _ = writeln!(

@@ -25,6 +25,18 @@ pub struct Tables {
     /// Keyframes.
     #[serde(default)]
     pub keyframe: Vec<KeyframeRow>,
+    /// Appendix A: link pairs never checked for self-collision.
+    #[serde(default)]
+    pub self_collision: SelfCollisionRow,
+}
+
+/// `[self_collision]`: the Appendix A ignore list, shared by the safety check and MuJoCo.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelfCollisionRow {
+    /// Link pairs never checked (adjacent links are skipped anyway).
+    #[serde(default)]
+    pub ignore: Vec<[String; 2]>,
 }
 
 impl Tables {

@@ -54,7 +54,7 @@ pub enum CollisionError {
     },
     /// An ignored pair names a link that has no collision shape.
     #[error(
-        "[collision] ignore pair ({a:?}, {b:?}): link {missing:?} has no collision shape (known: {known})"
+        "self-collision ignore pair ({a:?}, {b:?}): link {missing:?} has no collision shape (known: {known})"
     )]
     UnknownLink {
         /// First link of the pair.
@@ -71,6 +71,9 @@ pub enum CollisionError {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ShapeFile {
+    /// Appendix A pairs never checked; MuJoCo's self-collision excludes the same pairs.
+    #[serde(default)]
+    ignore: Vec<[String; 2]>,
     shape: Vec<ShapeRow>,
 }
 
@@ -190,8 +193,8 @@ fn v3(x: V3) -> PVec3 {
 }
 
 impl SelfCollision {
-    /// Loads the model from `urdf` and the shapes from `shapes`, skipping adjacent links and
-    /// the `ignore` pairs (by link name).
+    /// Loads the model from `urdf` and the shapes from `shapes`, skipping adjacent links, the
+    /// shape file's `ignore` pairs and the extra `ignore` pairs (by link name).
     pub fn from_files(
         urdf: impl AsRef<Path>,
         shapes: impl AsRef<Path>,
@@ -284,8 +287,9 @@ impl SelfCollision {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let mut ignored = Vec::with_capacity(ignore.len());
-        for (a, b) in ignore {
+        let mut ignored = Vec::with_capacity(ignore.len() + file.ignore.len());
+        let from_file = file.ignore.iter().map(|[a, b]| (a, b));
+        for (a, b) in from_file.chain(ignore.iter().map(|(a, b)| (a, b))) {
             for n in [a, b] {
                 if !shapes.iter().any(|s| &s.link == n) {
                     return Err(CollisionError::UnknownLink {
