@@ -155,6 +155,7 @@ fn run() -> Result<(), String> {
     let mut reason = [0u8; 64];
     let mut heartbeat = 0u64;
     let mut started_latch_done = false;
+    let mut last_resets: Option<u32> = None;
     let mut warnings = wire::WarningLog::new();
     eprintln!(
         "artemis-safety: {} checks ({}), {pair_count} self-collision pairs, {} mode, limits from {}, thresholds {}",
@@ -276,6 +277,15 @@ fn run() -> Result<(), String> {
                     eprintln!(
                         "artemis-safety: joint-state numbering restarted at {} (sim/hardware restart)",
                         js.header.seq
+                    );
+                    suite.reset_checks();
+                }
+                // A sim reset jumps the state: filters restart instead of judging the jump (the
+                // latch is kept; a re-arm still needs the cause gone).
+                if last_resets.replace(js.resets).is_some_and(|r| r != js.resets) {
+                    eprintln!(
+                        "artemis-safety: tick {}: state discontinuity (sim reset {}): checks restart",
+                        js.header.seq, js.resets
                     );
                     suite.reset_checks();
                 }

@@ -83,6 +83,19 @@ impl Args {
     }
 }
 
+/// ` gantry T N` on the status line while the gantry is engaged (formatting, no allocation).
+struct GantryNote<'a>(&'a artemis_sim::gantry::Gantry);
+
+impl std::fmt::Display for GantryNote<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.engaged {
+            write!(f, " gantry {:.0} N", self.0.tension)
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// A lockstep wait in (0, 10000] ms (what the config accepts for `lockstep.wait_ms`).
 fn wait_ms(s: &str) -> Result<f64, String> {
     s.parse()
@@ -231,11 +244,12 @@ fn main() -> ExitCode {
             let c = runner.counters();
             // No allocation in the loop: a missing command age prints as -1.
             eprintln!(
-                "artemis-sim: scene {} tick {} applied {}{} cmd_age {} misses ctrl/safety {}/{} invalid {} fallback {} overruns {} pushes {} refused {}",
+                "artemis-sim: scene {} tick {} applied {}{}{} cmd_age {} misses ctrl/safety {}/{} invalid {} fallback {} overruns {} pushes {} refused {}",
                 scene.name,
                 report.tick,
                 report.decision.applied,
                 if runner.is_held() { " (held)" } else { "" },
+                GantryNote(runner.sim().gantry()),
                 report.decision.command_age.map_or(-1, |a| a as i64),
                 c.controller_misses,
                 c.safety_misses,

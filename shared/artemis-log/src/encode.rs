@@ -171,6 +171,11 @@ impl LogMessage for JointState {
             &self.heel_force,
         );
         v.u8s("error", "BEAR error byte per joint (0 = none)", &self.error);
+        v.u64(
+            "resets",
+            "state discontinuities so far (sim resets; 0 on hardware)",
+            self.resets as u64,
+        );
     }
 }
 
@@ -572,10 +577,26 @@ impl LogMessage for SimGroundTruth {
             "1 while the sim holds the robot in its initial state (no Command-mode command applied yet)",
             self.held as u64,
         );
+        v.f64s(
+            "gantry_anchor",
+            "gantry anchor in the world [x, y, z], m",
+            &self.gantry_anchor,
+        );
+        v.f64(
+            "gantry_tension",
+            "gantry rope tension after this step, N (0 = slack or released)",
+            self.gantry_tension,
+        );
+        v.u64("resets", "sim resets so far", self.resets);
         v.u64(
             "non_foot_contacts",
             "contacts between the ground and links other than the feet after this step",
             self.non_foot_contacts as u64,
+        );
+        v.u64(
+            "gantry",
+            "1 while the gantry is engaged (holds the pelvis when the rope is taut)",
+            self.gantry as u64,
         );
     }
 }

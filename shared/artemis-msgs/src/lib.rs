@@ -46,6 +46,9 @@ pub mod services {
     pub const SIM_GROUND_TRUTH: &str = "artemis/sim_ground_truth";
     /// [`crate::SimPush`], on demand, published by tests, tools or the operator; sim only.
     pub const SIM_PUSH: &str = "artemis/sim_push";
+    /// [`crate::SimCommand`], on demand, published by the supervisor (`artemis gantry`,
+    /// `artemis reset`) or tests; sim only.
+    pub const SIM_COMMAND: &str = "artemis/sim_command";
 }
 
 /// A raw byte that does not decode to any variant of the named enum.
@@ -168,6 +171,23 @@ wire_enum! {
     }
 }
 
+wire_enum! {
+    /// What a [`SimCommand`] asks the sim to do.
+    pub enum SimAction {
+        /// Nothing (an all-zero message).
+        None = 0,
+        /// Engage the gantry: the rope holds the pelvis (`config/sim.toml` `[gantry]`).
+        GantryOn = 1,
+        /// Release the gantry.
+        GantryOff = 2,
+        /// Move the gantry's anchor to `height` (m above the floor); engaged or not.
+        GantryHeight = 3,
+        /// Put the robot back at the start keyframe with zero velocity and hold it there until
+        /// a command is applied after a re-arm (as at start-up).
+        Reset = 4,
+    }
+}
+
 /// Offending joint index meaning "no particular joint".
 pub const NO_JOINT: u16 = u16::MAX;
 
@@ -287,8 +307,9 @@ message! {
         pub heel_force: [f64; 2],
         /// Actuator error byte per joint as reported by the BEAR (0 = no error).
         pub error: [u8; N_JOINTS],
-        /// Explicit padding to an 8-byte multiple; always zero.
-        pub _pad: [u8; 4],
+        /// State discontinuities so far: the sim counts its resets (`artemis reset`); the
+        /// hardware never jumps and sends 0. A change tells safety to restart its filters.
+        pub resets: u32,
     }
 }
 
@@ -564,6 +585,12 @@ message! {
         /// Age in ticks of the newest valid command when tick − 1 was applied (tick − 1 − its
         /// `source_seq`); `u64::MAX` if none had arrived.
         pub command_age_ticks: u64,
+        /// Gantry anchor in the world `[x, y, z]`, m (where the rope hangs from).
+        pub gantry_anchor: [f64; 3],
+        /// Gantry rope tension after this step, N (0 when slack or released).
+        pub gantry_tension: f64,
+        /// Sim resets so far (`artemis reset`; equals `JointState::resets`).
+        pub resets: u64,
         /// [`AppliedMode`] of tick − 1 as a raw byte; read it through
         /// [`SimGroundTruth::applied_mode`].
         pub applied_mode: u8,
@@ -573,8 +600,10 @@ message! {
         /// Contacts between the ground (floor or terrain) and links other than the feet after
         /// this step (saturates at 255): a fall, or a knee or hand on the ground.
         pub non_foot_contacts: u8,
+        /// 1 while the gantry is engaged (the rope holds the pelvis when taut).
+        pub gantry: u8,
         /// Explicit padding; always zero.
-        pub _pad: [u8; 5],
+        pub _pad: [u8; 4],
     }
 }
 
@@ -592,6 +621,36 @@ message! {
         pub duration_s: f64,
         /// MJCF body name, NUL-padded UTF-8; read it through [`SimPush::body_name`].
         pub body: [u8; 32],
+    }
+}
+
+message! {
+    /// An operator command for the simulation: the gantry and the reset. Simulation only; the
+    /// supervisor publishes it for `artemis gantry` and `artemis reset` (the hardware profile
+    /// refuses both).
+    pub struct SimCommand ("artemis::SimCommand", services::SIM_COMMAND) {
+        /// Common header.
+        pub header: Header,
+        /// Anchor height for [`SimAction::GantryHeight`], m above the floor.
+        pub height: f64,
+        /// [`SimAction`] as a raw byte; read it through [`SimCommand::action`].
+        pub action: u8,
+        /// Explicit padding; always zero.
+        pub _pad: [u8; 7],
+    }
+}
+
+impl SimCommand {
+    /// A command for `action` (height 0).
+    pub fn new(action: SimAction) -> SimCommand {
+        SimCommand {
+            action: action.as_u8(),
+            ..SimCommand::default()
+        }
+    }
+    /// The action, validated.
+    pub fn action(&self) -> Result<SimAction, InvalidEnum> {
+        SimAction::try_from(self.action)
     }
 }
 
@@ -805,7 +864,9 @@ const _: () = {
     // ... + WALK: walk_velocity, footstep (24 each), swing_phase (16).
     assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 48 + 64 + 8 + 8);
     assert!(size_of::<OperatorCommand>() == H + 64 + 8);
-    assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 8);
+    // ... + gantry anchor (24), tension (8), resets (8).
+    assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 40 + 8);
+    assert!(size_of::<SimCommand>() == H + 16);
     assert!(size_of::<SimPush>() == H + 32 + 32);
     assert!(size_of::<SimPush>().is_multiple_of(8));
     // Every message is a multiple of 8 bytes, so arrays of them have no padding either.
@@ -839,6 +900,7 @@ mod tests {
         check::<OperatorCommand>();
         check::<SimGroundTruth>();
         check::<SimPush>();
+        check::<SimCommand>();
     }
 
     #[test]
@@ -852,6 +914,7 @@ mod tests {
             OperatorCommand::LAYOUT,
             SimGroundTruth::LAYOUT,
             SimPush::LAYOUT,
+            SimCommand::LAYOUT,
         ];
         for (i, a) in tags.iter().enumerate() {
             for b in &tags[i + 1..] {
@@ -879,6 +942,7 @@ mod tests {
             assert_eq!(FsmState::try_from(b).is_ok(), b <= 5);
             assert_eq!(ModeRequest::try_from(b).is_ok(), b <= 5);
             assert_eq!(AppliedMode::try_from(b).is_ok(), b <= 4);
+            assert_eq!(SimAction::try_from(b).is_ok(), b <= 4);
         }
     }
 

@@ -45,6 +45,11 @@ pub struct SimConfig {
     pub defence: DefenceConfig,
     /// IMU noise (3DM-CV7-AHRS).
     pub imu: ImuConfig,
+    /// Robot links collide with each other (except adjacent links and the Appendix A pairs
+    /// the model excludes); `false` lets limbs pass through each other (benchmarks, tests).
+    pub self_collision: bool,
+    /// The gantry holding the pelvis.
+    pub gantry: crate::gantry::GantryConfig,
 }
 
 /// Lockstep handshake settings.
@@ -114,6 +119,8 @@ impl Default for SimConfig {
             lockstep: LockstepConfig::default(),
             defence: DefenceConfig::default(),
             imu: ImuConfig::default(),
+            self_collision: true,
+            gantry: crate::gantry::GantryConfig::default(),
         }
     }
 }
@@ -264,6 +271,9 @@ impl SimConfig {
                 return bad("initial_posture", format!("{name} = {q}"), "must be finite");
             }
         }
+        if let Err((key, v, why)) = self.gantry.validate() {
+            return bad(key, v, why);
+        }
         if !self.initial_base_height.is_finite() {
             return bad(
                 "initial_base_height",
@@ -302,6 +312,8 @@ mod tests {
         assert!(e.to_string().contains("typo"), "{e}");
         let e = SimConfig::parse("initial_posture = [[\"left_knee\", 1.0]]", "c").unwrap_err();
         assert!(e.to_string().contains("left_knee"), "{e}");
+        let e = SimConfig::parse("[gantry]\nrope_length = 0\n", "c").unwrap_err();
+        assert!(e.to_string().contains("gantry.rope_length"), "{e}");
     }
 }
 
@@ -312,6 +324,8 @@ mod repo_config {
         let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim.toml");
         let c = super::SimConfig::load(&p).unwrap();
         assert_eq!(c.imu.decimation, 2);
+        // The walking set-up runs free: the operator hooks the gantry on when wanted.
+        assert!(!c.gantry.engaged && c.self_collision);
         // The shipped noise numbers are the documented defaults (to 4 significant digits).
         let d = crate::imu_noise::Cv7NoiseParams::default();
         assert!((c.imu.noise.gyro_noise_density / d.gyro_noise_density - 1.0).abs() < 1e-3);

@@ -6,6 +6,7 @@ use artemis_joints::{JOINT_NAMES, N_JOINTS};
 use artemis_msgs::{ImuSample, JointState, SimGroundTruth};
 
 use crate::drive::DriveTargets;
+use crate::gantry::{Gantry, GantryConfig};
 use crate::scene::{GEOM_PREFIX, Scene};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::MjVfs;
@@ -25,6 +26,10 @@ pub mod names {
     /// Touch sensors `[left, right]` at the heels.
     pub const HEEL_FORCE: [&str; 2] = ["left_heel_force", "right_heel_force"];
 }
+
+/// The `contype`/`conaffinity` bit robot geoms collide with each other on (models/artemis.xml;
+/// bit 1 is the floor's).
+pub const SELF_COLLISION_BIT: i32 = 2;
 
 /// Errors loading or checking the MJCF.
 #[derive(Debug, thiserror::Error)]
@@ -93,6 +98,7 @@ pub struct MujocoSim {
     held_qvel: Vec<f64>,
     /// Body names by id (resolved once, so a push's name is looked up without allocating).
     body_names: Vec<String>,
+    gantry: Gantry,
 }
 
 impl MujocoSim {
@@ -168,7 +174,151 @@ impl MujocoSim {
             held_qpos: vec![],
             held_qvel: vec![],
             body_names,
+            gantry: Gantry::new(GantryConfig::default()),
         })
+    }
+
+    /// Turns collisions between robot links on or off (MuJoCo still skips adjacent links and
+    /// the model's `<exclude>` pairs). Robot-floor contacts are unaffected.
+    pub fn set_self_collision(&mut self, on: bool) {
+        let n = self.data.model().ffi().ngeom as usize;
+        let body: Vec<i32> = self.data.model().geom_bodyid().to_vec();
+        // SAFETY: `geom_conaffinity` has `ngeom` entries; only contact filter bits change, which
+        // MuJoCo reads afresh on every collision pass.
+        unsafe {
+            let m = self.data.model_mut().ffi_mut();
+            let aff = std::slice::from_raw_parts_mut(m.geom_conaffinity, n);
+            for (g, a) in aff.iter_mut().enumerate() {
+                if body[g] != 0 {
+                    if on {
+                        *a |= SELF_COLLISION_BIT;
+                    } else {
+                        *a &= !SELF_COLLISION_BIT;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Whether some pair of robot geoms can collide (contact bits; see [`SELF_COLLISION_BIT`]).
+    pub fn self_collision(&self) -> bool {
+        let m = self.data.model();
+        let (body, ty, aff) = (m.geom_bodyid(), m.geom_contype(), m.geom_conaffinity());
+        let robot = || (0..body.len()).filter(|&g| body[g] != 0);
+        robot().any(|a| robot().any(|b| ty[a] & aff[b] & SELF_COLLISION_BIT != 0))
+    }
+
+    /// Robot geom pairs that physical self-collision checks: on different bodies, not parent and
+    /// child (MuJoCo's filter), not excluded by the model (the Appendix A list). Independent of
+    /// [`MujocoSim::set_self_collision`] (tests and tools; allocates).
+    pub fn self_collision_pairs(&self) -> Vec<(usize, usize)> {
+        let m = self.data.model();
+        let body = m.geom_bodyid();
+        let parent = m.body_parentid();
+        let excluded = m.exclude_signature();
+        let mut pairs = vec![];
+        for a in 0..body.len() {
+            for b in a + 1..body.len() {
+                let (ba, bb) = (body[a], body[b]);
+                if ba == 0 || bb == 0 || ba == bb {
+                    continue;
+                }
+                if parent[ba as usize] == bb || parent[bb as usize] == ba {
+                    continue;
+                }
+                let sig = |x: i32, y: i32| (x << 16) + y;
+                if excluded
+                    .iter()
+                    .any(|&s| s == sig(ba, bb) || s == sig(bb, ba))
+                {
+                    continue;
+                }
+                pairs.push((a, b));
+            }
+        }
+        pairs
+    }
+
+    /// The smallest signed distance over [`MujocoSim::self_collision_pairs`], m, with the names
+    /// of the two geoms' bodies; negative = interpenetration (tests and tools; allocates).
+    pub fn self_clearance(&mut self) -> Option<(f64, String, String)> {
+        let pairs = self.self_collision_pairs();
+        let body: Vec<i32> = self.data.model().geom_bodyid().to_vec();
+        let mut best: Option<(f64, usize, usize)> = None;
+        for (a, b) in pairs {
+            let d = self.data.geom_distance(a, b, 0.5, None);
+            if best.is_none_or(|(x, _, _)| d < x) {
+                best = Some((d, a, b));
+            }
+        }
+        best.map(|(d, a, b)| {
+            let name = |g: usize| self.body_names[body[g] as usize].clone();
+            (d, name(a), name(b))
+        })
+    }
+
+    /// Sets the gantry's rope parameters; it is engaged at once if `config.engaged`.
+    pub fn set_gantry(&mut self, config: GantryConfig) {
+        self.gantry = Gantry::new(config);
+        if config.engaged {
+            self.engage_gantry();
+        }
+    }
+
+    /// Hooks the gantry on, its anchor over the pelvis's attachment point.
+    pub fn engage_gantry(&mut self) {
+        let (p, _) = self.attach_point();
+        self.gantry.engage(p);
+    }
+
+    /// Unhooks the gantry.
+    pub fn release_gantry(&mut self) {
+        self.gantry.release();
+        let d = self.map.base_dof;
+        self.data.qfrc_applied_mut()[d..d + 6].fill(0.0);
+    }
+
+    /// Moves the gantry's anchor to `h` m above the floor; false if out of range.
+    pub fn set_gantry_height(&mut self, h: f64) -> bool {
+        self.gantry.set_height(h)
+    }
+
+    /// The gantry's state (engaged, anchor, last tension).
+    pub fn gantry(&self) -> &Gantry {
+        &self.gantry
+    }
+
+    /// World position and velocity of the gantry's attachment point on the pelvis.
+    fn attach_point(&self) -> ([f64; 3], [f64; 3]) {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        let (b, d) = (self.map.base_qpos, self.map.base_dof);
+        let q = [qpos[b + 4], qpos[b + 5], qpos[b + 6], qpos[b + 3]]; // x y z w
+        let a = self.gantry.config.attach;
+        let ra = rotate(q, a);
+        let w = [qvel[d + 3], qvel[d + 4], qvel[d + 5]]; // body frame
+        let wxa = rotate(q, cross(w, a));
+        (
+            [qpos[b] + ra[0], qpos[b + 1] + ra[1], qpos[b + 2] + ra[2]],
+            [qvel[d] + wxa[0], qvel[d + 1] + wxa[1], qvel[d + 2] + wxa[2]],
+        )
+    }
+
+    /// Sets the rope's generalized force on the free joint for the next step: the force (world)
+    /// on the linear dofs, `a × Rᵀf` on the angular ones (body frame), by power duality.
+    fn apply_gantry(&mut self) {
+        if !self.gantry.engaged {
+            return;
+        }
+        let (p, v) = self.attach_point();
+        let f = self.gantry.force(p, v);
+        let b = self.map.base_qpos;
+        let qpos = self.data.qpos();
+        let q = [qpos[b + 4], qpos[b + 5], qpos[b + 6], qpos[b + 3]];
+        let tau = cross(self.gantry.config.attach, rotate_inverse(q, f));
+        let d = self.map.base_dof;
+        let qfrc = self.data.qfrc_applied_mut();
+        qfrc[d..d + 3].copy_from_slice(&f);
+        qfrc[d + 3..d + 6].copy_from_slice(&tau);
     }
 
     /// Whether the model's integrator treats the drive's damping implicitly (`implicitfast` or
@@ -232,10 +382,34 @@ impl MujocoSim {
         Ok(())
     }
 
-    /// Remembers the current state for [`MujocoSim::restore_held`] (allocates; call at start).
+    /// A sim reset: the state of keyframe `name` (zero velocity, no applied forces) with the sim
+    /// time kept, so the robot clock never runs backwards. An engaged gantry is re-centred.
+    /// `name = ""` resets to the model's `qpos0` (then set the posture with
+    /// [`MujocoSim::set_initial`]).
+    pub fn reset_keeping_time(&mut self, name: &str) -> Result<(), ModelError> {
+        let t = self.data.ffi().time;
+        if name.is_empty() {
+            self.data.reset();
+        } else {
+            self.reset_to_keyframe(name)?;
+        }
+        // SAFETY: writes one plain number of our own data.
+        unsafe { self.data.ffi_mut().time = t };
+        self.data.qvel_mut().fill(0.0);
+        self.data.forward();
+        if self.gantry.engaged {
+            self.engage_gantry();
+        }
+        Ok(())
+    }
+
+    /// Remembers the current state for [`MujocoSim::restore_held`] (allocates the first time).
     pub fn hold_here(&mut self) {
-        self.held_qpos = self.data.qpos().to_vec();
-        self.held_qvel = self.data.qvel().to_vec();
+        // Reuses the buffers: a reset holds again without allocating.
+        self.held_qpos.clear();
+        self.held_qpos.extend_from_slice(self.data.qpos());
+        self.held_qvel.clear();
+        self.held_qvel.extend_from_slice(self.data.qvel());
     }
 
     /// Puts the state back to the one saved by [`MujocoSim::hold_here`] (a gantry holding the
@@ -362,6 +536,9 @@ impl MujocoSim {
         gt.sim_time_ns = self.time_ns();
         gt.sim_tick = self.steps;
         gt.non_foot_contacts = self.non_foot_ground_contacts().min(255) as u8;
+        gt.gantry = u8::from(self.gantry.engaged);
+        gt.gantry_anchor = self.gantry.anchor;
+        gt.gantry_tension = self.gantry.tension;
     }
 
     /// Links other than the feet in contact with the ground (any geom of the world body: the
@@ -397,6 +574,7 @@ impl MujocoSim {
     /// MuJoCo inside the step (implicitly in q̇ with `implicitfast`). Then recomputes the derived
     /// quantities (sensors) for the new state.
     pub fn step(&mut self, t: &DriveTargets) {
+        self.apply_gantry();
         let m = &self.map;
         {
             // SAFETY: only the bias parameters of our own affine actuators change, plain numbers
@@ -439,6 +617,19 @@ impl MujocoSim {
         };
         self.step(&t);
     }
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// v_world = R(q)·v_body for a unit quaternion `[x, y, z, w]`.
+pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    rotate_inverse([-q[0], -q[1], -q[2], q[3]], v)
 }
 
 /// v_body = Rᵀ(q)·v_world for a unit quaternion `[x, y, z, w]`.

@@ -9,6 +9,7 @@
 //! - [`drive`]: the BEAR drive model.
 //! - [`imu_noise`]: CV7 noise model (numbers and their source documented there).
 //! - [`lockstep`]: whom the lockstep handshake waits for.
+//! - [`gantry`]: the elastic rope from an overhead anchor to the pelvis.
 //! - [`push`]: external pushes at a named body ([`artemis_msgs::SimPush`]).
 //! - [`runner`]: one tick, real-time or lockstep, wired to the bus.
 //! - [`config`]: the `config/sim.toml` schema.
@@ -18,6 +19,7 @@
 pub mod config;
 pub mod drive;
 pub mod engine;
+pub mod gantry;
 pub mod imu_noise;
 pub mod lockstep;
 pub mod push;

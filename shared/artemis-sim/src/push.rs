@@ -106,6 +106,13 @@ impl Pusher {
         }
     }
 
+    /// Ends the active push at once (a sim reset).
+    pub fn cancel(&mut self, sim: &mut MujocoSim) {
+        if let Some(a) = self.active.take() {
+            sim.set_body_force(a.body, [0.0; 3]);
+        }
+    }
+
     /// The push being applied, if any.
     pub fn active(&self) -> Option<ActivePush> {
         self.active

@@ -6,7 +6,8 @@ use std::time::{Duration, Instant};
 use artemis_bus::{Bus, PortOpenError, Publisher, Subscriber, Wakeup};
 use artemis_guard::{Decision, Guard};
 use artemis_msgs::{
-    AppliedMode, ImuSample, JointCommand, JointState, N_JOINTS, SafetyStatus, SimGroundTruth,
+    AppliedMode, ImuSample, JointCommand, JointState, N_JOINTS, SafetyState, SafetyStatus,
+    SimAction, SimCommand, SimGroundTruth,
 };
 
 use crate::config::{SimConfig, SimMode};
@@ -83,6 +84,10 @@ pub struct Counters {
     pub pushes_rejected: u64,
     /// Pushes refused because no MJCF body has the name.
     pub pushes_unknown_body: u64,
+    /// Resets done ([`SimAction::Reset`]).
+    pub resets: u64,
+    /// Sim commands refused (unknown action, bad anchor height).
+    pub sim_commands_rejected: u64,
 }
 
 /// What happened on one tick.
@@ -96,6 +101,25 @@ pub struct TickReport {
     pub controller_answered: bool,
     /// Lockstep: safety answered for this tick.
     pub safety_answered: bool,
+}
+
+/// How the robot started, so a reset puts it back the same way.
+#[derive(Debug, Clone)]
+struct StartState {
+    keyframe: String,
+    q0: [f64; N_JOINTS],
+    base_height: f64,
+}
+
+/// Where a reset's hold is in waiting for a re-arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RearmWait {
+    /// Not after a reset (start-up: the first applied command releases the hold).
+    No,
+    /// Waiting for safety to report HALT_DAMPING.
+    Latch,
+    /// Latched; waiting for OK.
+    Ok,
 }
 
 /// The simulation interface's loop state. Nothing here allocates per tick.
@@ -116,6 +140,11 @@ pub struct SimRunner {
     safety_wake: Wakeup,
     push_sub: Subscriber<SimPush>,
     pusher: Pusher,
+    sim_cmd_sub: Subscriber<SimCommand>,
+    start: StartState,
+    /// After a reset: the hold ends only on a command applied after safety went from
+    /// HALT_DAMPING back to OK (a re-arm), not on a command of the controller from before.
+    await_rearm: RearmWait,
     controller: PeerWait,
     safety: PeerWait,
     tick: u64,
@@ -136,17 +165,24 @@ pub struct SimRunner {
 impl SimRunner {
     /// Wires the sim to the bus and sets the initial state. The first published tick is 1.
     pub fn new(bus: &Bus, mut sim: MujocoSim, cfg: &SimConfig) -> Result<SimRunner, RunnerError> {
-        if cfg.keyframe.is_empty() {
-            let mut q0 = [0.0; N_JOINTS];
-            for (name, q) in &cfg.initial_posture {
-                if let Some(i) = artemis_joints::joint_index(name) {
-                    q0[i] = *q;
-                }
+        let mut q0 = [0.0; N_JOINTS];
+        for (name, q) in &cfg.initial_posture {
+            if let Some(i) = artemis_joints::joint_index(name) {
+                q0[i] = *q;
             }
+        }
+        let start = StartState {
+            keyframe: cfg.keyframe.clone(),
+            q0,
+            base_height: cfg.initial_base_height,
+        };
+        if cfg.keyframe.is_empty() {
             sim.set_initial(&q0, cfg.initial_base_height);
         } else {
             sim.reset_to_keyframe(&cfg.keyframe)?;
         }
+        sim.set_self_collision(cfg.self_collision);
+        sim.set_gantry(cfg.gantry);
         if cfg.hold_until_command {
             sim.hold_here();
         }
@@ -177,6 +213,9 @@ impl SimRunner {
             safety_wake: bus.wakeup::<SafetyStatus>()?,
             push_sub: bus.subscriber()?,
             pusher: Pusher::default(),
+            sim_cmd_sub: bus.subscriber()?,
+            start,
+            await_rearm: RearmWait::No,
             controller: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             safety: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             tick: 1,
@@ -219,11 +258,65 @@ impl SimRunner {
         c.controller_misses = self.controller.total_misses;
         c.safety_misses = self.safety.total_misses;
         c.rejected_samples =
-            self.cmd_sub.rejected() + self.safety_sub.rejected() + self.push_sub.rejected();
+            self.cmd_sub.rejected()
+                + self.safety_sub.rejected()
+                + self.push_sub.rejected()
+                + self.sim_cmd_sub.rejected();
         c.pushes = self.pusher.accepted;
         c.pushes_rejected = self.pusher.rejected;
         c.pushes_unknown_body = self.pusher.unknown_body;
         c
+    }
+
+    /// Carries out a sim command (the bus path is `artemis/sim_command`, drained before every
+    /// step). A reset puts the robot back as it started and holds it until a command is
+    /// applied after a re-arm; the joint states count it (`resets`) so safety restarts its
+    /// filters instead of judging the jump.
+    pub fn command(&mut self, c: &SimCommand) -> Result<(), String> {
+        let r = match c.action() {
+            Ok(SimAction::None) => Ok(()),
+            Ok(SimAction::GantryOn) => {
+                self.sim.engage_gantry();
+                Ok(())
+            }
+            Ok(SimAction::GantryOff) => {
+                self.sim.release_gantry();
+                Ok(())
+            }
+            Ok(SimAction::GantryHeight) => {
+                if self.sim.set_gantry_height(c.height) {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "gantry height {} m is not in (0, {}] m",
+                        c.height,
+                        crate::gantry::MAX_ANCHOR_HEIGHT
+                    ))
+                }
+            }
+            Ok(SimAction::Reset) => self.reset(),
+            Err(e) => Err(e.to_string()),
+        };
+        if r.is_err() {
+            self.counters.sim_commands_rejected += 1;
+        }
+        r
+    }
+
+    fn reset(&mut self) -> Result<(), String> {
+        self.pusher.cancel(&mut self.sim);
+        self.sim
+            .reset_keeping_time(&self.start.keyframe)
+            .map_err(|e| e.to_string())?;
+        if self.start.keyframe.is_empty() {
+            self.sim.set_initial(&self.start.q0, self.start.base_height);
+        }
+        self.sim.hold_here();
+        self.held = true;
+        self.await_rearm = RearmWait::Latch;
+        self.counters.resets += 1;
+        self.tau = [0.0; N_JOINTS];
+        Ok(())
     }
 
     /// Applies a push from the next physics step on (tests and tools; the bus path is
@@ -271,6 +364,7 @@ impl SimRunner {
 
         self.sim.fill_joint_state(&mut self.js);
         self.js.tau = self.tau;
+        self.js.resets = self.counters.resets as u32;
         if let Some(f) = self.fault
             && k >= f.tick
             && f.joint < N_JOINTS
@@ -310,6 +404,11 @@ impl SimRunner {
         while let Some(s) = self.safety_sub.receive()? {
             heard = true;
             answered |= s.tick == k;
+            self.await_rearm = match (self.await_rearm, s.state()) {
+                (RearmWait::Latch, Ok(SafetyState::HaltDamping)) => RearmWait::Ok,
+                (RearmWait::Ok, Ok(SafetyState::Ok)) => RearmWait::No,
+                (w, _) => w,
+            };
             self.guard.offer_safety(&s, k);
         }
         Ok((heard, answered))
@@ -442,8 +541,17 @@ impl SimRunner {
         }
         self.gt.applied_mode = d.applied.as_u8();
         self.gt.command_age_ticks = d.command_age.unwrap_or(u64::MAX);
-        if self.held && d.applied == AppliedMode::Command {
+        if self.held && d.applied == AppliedMode::Command && self.await_rearm == RearmWait::No {
             self.held = false;
+        }
+        while let Ok(Some(c)) = self.sim_cmd_sub.receive() {
+            match self.command(&c) {
+                Ok(()) => eprintln!(
+                    "artemis-sim: tick {k}: {}",
+                    c.action().map(|a| a.name()).unwrap_or("?")
+                ),
+                Err(e) => eprintln!("artemis-sim: tick {k}: refusing sim command: {e}"),
+            }
         }
         // Pushes that arrived are applied from this step on; errors are counted in `pusher`.
         while let Ok(Some(p)) = self.push_sub.receive() {
@@ -456,6 +564,7 @@ impl SimRunner {
             self.sim.restore_held();
         }
         self.gt.held = self.held as u8;
+        self.gt.resets = self.counters.resets;
         self.tick += 1;
         self.counters.ticks += 1;
         d

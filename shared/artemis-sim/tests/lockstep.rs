@@ -313,3 +313,111 @@ fn a_push_sent_on_the_bus_moves_the_base_and_bad_ones_are_counted() {
     assert!(gt.base_position[1] - y0 > 0.005, "{:?}", gt.base_position);
     assert!(gt.base_lin_vel[1] > 0.05, "{:?}", gt.base_lin_vel);
 }
+
+/// A controller that always commands and a safety whose state the test sets (0 OK, 1 latched).
+fn spawn_switchable_peers(
+    cfg: BusConfig,
+    latched: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    ready: Arc<AtomicU64>,
+) -> thread::JoinHandle<()> {
+    thread::spawn(move || {
+        let bus = Bus::open("fake_peers", &cfg).unwrap();
+        let mut js_sub = bus.subscriber::<JointState>().unwrap();
+        let js_wake = bus.wakeup::<JointState>().unwrap();
+        let mut cmd_pub = bus.publisher::<JointCommand>().unwrap();
+        let mut st_pub = bus.publisher::<SafetyStatus>().unwrap();
+        ready.store(1, Ordering::SeqCst);
+        let mut cmd = JointCommand::default();
+        cmd.set_mode(CommandMode::Command);
+        let mut st = SafetyStatus::default();
+        while !stop.load(Ordering::SeqCst) {
+            js_wake.wait_timeout(Duration::from_millis(5)).unwrap();
+            while let Some(js) = js_sub.receive().unwrap() {
+                cmd.source_seq = js.header.seq;
+                cmd_pub.publish(&cmd).unwrap();
+                st.set_state(if latched.load(Ordering::SeqCst) == 1 {
+                    SafetyState::HaltDamping
+                } else {
+                    SafetyState::Ok
+                });
+                st.tick = js.header.seq;
+                st.heartbeat += 1;
+                st_pub.publish(&st).unwrap();
+            }
+        }
+    })
+}
+
+#[test]
+fn a_reset_on_the_bus_holds_the_robot_until_a_command_after_a_re_arm() {
+    use artemis_msgs::{SimAction, SimCommand, SimGroundTruth};
+    let cfg = BusConfig::unique_for_test("reset");
+    let bus = Bus::open("sim", &cfg).unwrap();
+    let sim = MujocoSim::from_xml_string(&mini_robot_mjcf()).unwrap();
+    let mut runner = SimRunner::new(&bus, sim, &lockstep_config(200.0, 0.0)).unwrap();
+    let (stop, ready) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(AtomicU64::new(0)),
+    );
+    let latched = Arc::new(AtomicU64::new(0));
+    let h = spawn_switchable_peers(cfg.clone(), latched.clone(), stop.clone(), ready.clone());
+    while ready.load(Ordering::SeqCst) == 0 {
+        thread::sleep(Duration::from_millis(1));
+    }
+    let operator = Bus::open("operator", &cfg).unwrap();
+    let mut sim_pub = operator.publisher::<SimCommand>().unwrap();
+    let mut js_sub = operator.subscriber::<JointState>().unwrap();
+    let mut gt_sub = operator.subscriber::<SimGroundTruth>().unwrap();
+    let mut gt = SimGroundTruth::default();
+    let steps = |runner: &mut SimRunner, n: usize| {
+        for _ in 0..n {
+            runner.step().unwrap();
+        }
+    };
+    // The zero-gain commands release the start-up hold; the base drops from 0.2 m.
+    steps(&mut runner, 300);
+    assert!(!runner.is_held());
+    runner.sim().fill_ground_truth(&mut gt);
+    assert!(gt.base_position[2] < 0.19, "{:?}", gt.base_position);
+
+    // Gantry commands are carried out and show in the ground truth; a bad height is refused.
+    sim_pub.publish(&SimCommand::new(SimAction::GantryOn)).unwrap();
+    let mut height = SimCommand::new(SimAction::GantryHeight);
+    height.height = 1.9;
+    sim_pub.publish(&height).unwrap();
+    height.height = f64::NAN;
+    sim_pub.publish(&height).unwrap();
+    steps(&mut runner, 3);
+    runner.sim().fill_ground_truth(&mut gt);
+    assert_eq!((gt.gantry, gt.gantry_anchor[2]), (1, 1.9));
+    assert_eq!(runner.counters().sim_commands_rejected, 1);
+    sim_pub.publish(&SimCommand::new(SimAction::GantryOff)).unwrap();
+
+    // Reset with safety OK and the controller still commanding: held until a re-arm.
+    sim_pub.publish(&SimCommand::new(SimAction::Reset)).unwrap();
+    steps(&mut runner, 200);
+    runner.sim().fill_ground_truth(&mut gt);
+    assert!(runner.is_held() && gt.gantry == 0);
+    assert!((gt.base_position[2] - 0.2).abs() < 1e-9, "{:?}", gt.base_position);
+    assert_eq!(runner.counters().resets, 1);
+    let mut last = None;
+    while let Ok(Some(js)) = js_sub.receive() {
+        last = Some(js);
+    }
+    assert_eq!(last.unwrap().resets, 1, "joint states carry the discontinuity");
+    let mut last = None;
+    while let Ok(Some(g)) = gt_sub.receive() {
+        last = Some(g);
+    }
+    assert_eq!(last.unwrap().resets, 1);
+    // Latched, then re-armed: the next applied command ends the hold.
+    latched.store(1, Ordering::SeqCst);
+    steps(&mut runner, 20);
+    assert!(runner.is_held());
+    latched.store(0, Ordering::SeqCst);
+    steps(&mut runner, 20);
+    assert!(!runner.is_held());
+    stop.store(true, Ordering::SeqCst);
+    h.join().unwrap();
+}
