@@ -7,7 +7,7 @@ use crate::setpoint;
 use artemis_bus::{Bus, BusConfig, Publisher, Subscriber};
 use artemis_msgs::{
     ControllerStatus, ImuSample, JOINT_NAMES, JointCommand, JointState, Message, NO_JOINT,
-    OperatorCommand, SafetyState, SafetyStatus,
+    OperatorCommand, SafetyState, SafetyStatus, SimCommand, SimGroundTruth,
 };
 use artemis_safety::Rule;
 use std::time::{Duration, Instant};
@@ -48,6 +48,8 @@ pub struct BusLink {
     bus: Bus,
     config: BusConfig,
     operator: Publisher<OperatorCommand>,
+    sim_command: Publisher<SimCommand>,
+    truth: Seen<SimGroundTruth>,
     safety: Seen<SafetyStatus>,
     joint_state: Seen<JointState>,
     imu: Seen<ImuSample>,
@@ -68,6 +70,8 @@ impl BusLink {
             operator: bus
                 .publisher::<OperatorCommand>()
                 .map_err(|e| e.to_string())?,
+            sim_command: bus.publisher::<SimCommand>().map_err(|e| e.to_string())?,
+            truth: Seen::open(&bus)?,
             safety: Seen::open(&bus)?,
             joint_state: Seen::open(&bus)?,
             imu: Seen::open(&bus)?,
@@ -95,6 +99,7 @@ impl Link for BusLink {
         self.imu.poll();
         self.command.poll();
         self.controller.poll();
+        self.truth.poll();
         if let Some(s) = &self.safety.last {
             let latched = s.state() == Ok(SafetyState::HaltDamping);
             if s.check != 0 && latched {
@@ -161,6 +166,14 @@ impl Link for BusLink {
 
     fn controller_status(&self) -> Option<(ControllerStatus, Instant)> {
         Some((self.controller.last?, self.controller.last_new?))
+    }
+
+    fn send_sim(&mut self, m: &SimCommand) -> Result<u64, String> {
+        self.sim_command.publish(m).map_err(|e| e.to_string())
+    }
+
+    fn sim_truth(&self) -> Option<(SimGroundTruth, Instant)> {
+        Some((self.truth.last?, self.truth.last_new?))
     }
 
     fn cleanup_dead_nodes(&mut self) -> Option<String> {

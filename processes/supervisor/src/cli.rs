@@ -89,6 +89,27 @@ pub enum Command {
     /// the controller has in force.
     #[command(after_help = COMMAND_NOTES)]
     Command(CommandArgs),
+    /// Simulation only: engage or release the gantry holding the pelvis, or move its anchor
+    /// (`gantry height 2.4`). The hardware profile refuses it.
+    Gantry {
+        /// `on`, `off`, or `height` followed by the anchor height in m.
+        #[arg(value_parser = ["on", "off", "height"])]
+        action: String,
+        /// With `height`: the anchor height above the floor, m.
+        #[arg(value_name = "H", value_parser = finite, allow_hyphen_values = true)]
+        height: Option<f64>,
+        /// Print the supervisor's status after it as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Simulation only: stop the controller, put the robot back at the stand keyframe with zero
+    /// velocity (held), start the controller again (PASSIVE); `artemis rearm` then stands it.
+    /// The hardware profile refuses it.
+    Reset {
+        /// Print the supervisor's status after it as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Stop every process (reverse start order) and the supervisor.
     Down {
         /// Print the supervisor's last status as JSON.
@@ -310,6 +331,17 @@ mod tests {
             }
         );
         assert_eq!(c("status --json"), Command::Status { json: true });
+        assert_eq!(
+            c("gantry height 2.4"),
+            Command::Gantry {
+                action: "height".into(),
+                height: Some(2.4),
+                json: false
+            }
+        );
+        assert_eq!(c("reset --json"), Command::Reset { json: true });
+        assert!(cli("gantry up").is_err());
+        assert!(cli("gantry height x").is_err());
         assert!(cli("rearm --mode walk").is_err());
         assert!(cli("kill").is_err());
         assert!(cli("restart").is_err());

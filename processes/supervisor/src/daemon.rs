@@ -15,7 +15,8 @@ use crate::protocol::{
     CommandOutcome, CommandReport, ProcessStatus, Request, Response, Setpoint, Status,
 };
 use crate::setpoint::{self, OperatorSetpoint};
-use artemis_msgs::ModeRequest;
+use crate::simops;
+use artemis_msgs::{ModeRequest, SimAction, SimCommand};
 use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
 use std::fs::{File, OpenOptions};
@@ -121,8 +122,29 @@ enum Wait {
     /// Answer once a controller status computed after the command was sent shows it in force
     /// (or refused), or at the deadline.
     Command(Box<CommandWait>),
+    /// Answer once a ground truth sent after the command shows it carried out.
+    Gantry { command: SimCommand, sent_at: Instant },
+    /// `artemis reset`, step by step.
+    Reset(ResetWait),
     /// Answer once everything is down.
     Down,
+}
+
+/// Where an `artemis reset` is: the controller stops (so it never sees the jump), the sim
+/// resets, the controller starts again with a fresh estimate.
+struct ResetWait {
+    controller: Option<usize>,
+    phase: ResetPhase,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ResetPhase {
+    /// Waiting for the controller to exit.
+    Stopping,
+    /// Reset sent at this instant when the sim had done `resets_before` resets.
+    Resetting { sent_at: Instant, resets_before: u64 },
+    /// The controller is starting.
+    Starting,
 }
 
 struct CommandWait {
@@ -675,7 +697,149 @@ impl Daemon {
             safety: self.link.safety(),
             robot: self.link.robot(),
             operator: self.link.enabled().then(|| self.operator.info()),
+            sim: self.link.sim_truth().map(|(gt, _)| simops::info(&gt)),
         }
+    }
+
+    /// The profile's sim process, or why the sim-only command `what` is refused.
+    fn sim_process(&self, what: &str) -> Result<usize, String> {
+        if !self.link.enabled() {
+            return Err(crate::link::DISABLED.into());
+        }
+        self.opts
+            .profile
+            .process(simops::SIM_PROCESS)
+            .map(|(i, _)| i)
+            .map_err(|_| simops::no_sim(what, &self.opts.profile.name))
+    }
+
+    /// `artemis gantry on|off|height H`.
+    fn gantry(&mut self, stream: UnixStream, action: &str, height: Option<f64>, now: Instant) {
+        if let Err(e) = self.sim_process("gantry") {
+            return respond(stream, &self.error(e));
+        }
+        let c = match simops::gantry_command(action, height) {
+            Ok(c) => c,
+            Err(e) => return respond(stream, &self.error(e)),
+        };
+        match self.link.send_sim(&c) {
+            Ok(_) => {
+                self.say(&format!(
+                    "gantry {action}{}",
+                    height.map(|h| format!(" {h} m")).unwrap_or_default()
+                ));
+                self.pending.push(Pending {
+                    stream,
+                    wait: Wait::Gantry {
+                        command: c,
+                        sent_at: now,
+                    },
+                    deadline: now + Duration::from_millis(1500),
+                });
+            }
+            Err(e) => respond(stream, &self.error(format!("cannot send to the sim: {e}"))),
+        }
+    }
+
+    /// `artemis reset`: stop the controller, reset the sim, start the controller.
+    fn reset(&mut self, stream: UnixStream, now: Instant) {
+        if let Err(e) = self.sim_process("reset") {
+            return respond(stream, &self.error(e));
+        }
+        if !self.bringup_done {
+            return respond(stream, &self.error("bring-up is still in progress".into()));
+        }
+        let controller = self
+            .opts
+            .profile
+            .process(simops::CONTROLLER_PROCESS)
+            .ok()
+            .map(|(i, _)| i);
+        let mut timeout = Duration::from_secs(10);
+        if let Some(i) = controller {
+            let p = &self.procs[i];
+            timeout += p.spec.stop_timeout + p.spec.ready.timeout().unwrap_or(Duration::ZERO);
+            if p.child.is_some() {
+                let sig = parse_signal(&p.spec.stop_signal).unwrap_or(Signal::SIGTERM);
+                if let Err(e) = self.stop(i, sig, now) {
+                    return respond(stream, &self.error(e));
+                }
+            }
+        }
+        self.say("reset: stopping the controller, then resetting the sim");
+        self.pending.push(Pending {
+            stream,
+            wait: Wait::Reset(ResetWait {
+                controller,
+                phase: ResetPhase::Stopping,
+            }),
+            deadline: now + timeout,
+        });
+    }
+
+    /// One step of a [`Wait::Reset`]: the answer, once there is one.
+    fn reset_progress(&mut self, w: &mut ResetWait, now: Instant, timed_out: bool) -> Option<Response> {
+        if w.phase == ResetPhase::Stopping
+            && w.controller.is_none_or(|i| self.procs[i].child.is_none())
+        {
+            let resets_before = self.link.sim_truth().map_or(0, |(gt, _)| gt.resets);
+            if let Err(e) = self.link.send_sim(&SimCommand::new(SimAction::Reset)) {
+                return Some(self.error(format!("cannot send the reset to the sim: {e}")));
+            }
+            w.phase = ResetPhase::Resetting {
+                sent_at: now,
+                resets_before,
+            };
+        }
+        if let ResetPhase::Resetting {
+            sent_at,
+            resets_before,
+        } = w.phase
+            && self
+                .link
+                .sim_truth()
+                .is_some_and(|(gt, at)| at > sent_at && gt.resets > resets_before)
+        {
+            self.say("reset: the sim is back at its start keyframe (held)");
+            match w.controller {
+                Some(i) => {
+                    if let Err(e) = self.spawn(i, now) {
+                        return Some(self.error(format!("reset done, but {e}")));
+                    }
+                    w.phase = ResetPhase::Starting;
+                }
+                None => return Some(self.ok("reset: robot back at the start keyframe, held until a command after a re-arm".into())),
+            }
+        }
+        if w.phase == ResetPhase::Starting
+            && let Some(i) = w.controller
+        {
+            let q = &self.procs[i];
+            match q.state {
+                PState::Running => {
+                    return Some(self.ok(
+                        "reset: robot back at the start keyframe, held; controller restarted (PASSIVE). Next: `artemis rearm` to stand".into(),
+                    ));
+                }
+                PState::Exited | PState::Failed | PState::Backoff => {
+                    return Some(self.error(format!(
+                        "reset done, but the controller did not come back: {}; log {}",
+                        q.last_exit.as_deref().unwrap_or("?"),
+                        q.log_path.display()
+                    )));
+                }
+                _ => {}
+            }
+        }
+        timed_out.then(|| {
+            self.error(match w.phase {
+                ResetPhase::Stopping => "reset: the controller did not stop in time".into(),
+                ResetPhase::Resetting { .. } => {
+                    "reset sent, but the sim did not confirm it (is the sim running?)".into()
+                }
+                ResetPhase::Starting => "reset done, but the controller is not ready yet".into(),
+            })
+        })
     }
 
     fn accept_clients(&mut self, now: Instant) {
@@ -786,6 +950,15 @@ impl Daemon {
                 if !self.link.enabled() {
                     return respond(stream, &self.error(crate::link::DISABLED.into()));
                 }
+                // A re-arm that stands the robot up is refused while it lies on the floor (sim
+                // ground truth); into PASSIVE nothing moves, so that one goes through.
+                if level != Some(ModeRequest::Passive)
+                    && let Some((gt, _)) = self.link.sim_truth()
+                    && let Some(why) = simops::down_reason(&gt)
+                {
+                    self.say(&why);
+                    return respond(stream, &self.error(why));
+                }
                 // The re-arm's mode request becomes the operator's mode level; `none` keeps it.
                 if let Some(m) = level {
                     self.operator.set_mode(m);
@@ -806,6 +979,8 @@ impl Daemon {
                 }
             }
             Request::Command { setpoint } => self.command(stream, setpoint, now),
+            Request::Gantry { action, height } => self.gantry(stream, &action, height, now),
+            Request::Reset => self.reset(stream, now),
         }
     }
 
@@ -1004,16 +1179,28 @@ impl Daemon {
                                 "re-arm sent, but no safety status on the bus (is the safety process running?)".into()
                             }
                             Some(s) if !s.alive => "re-arm sent, but the safety process is silent".into(),
-                            Some(s) => format!(
-                                "re-arm refused: safety still {} (cause still present?) — latched trip: {}",
-                                s.state,
-                                s.last_trip.map(|t| t.reason).unwrap_or_else(|| "none".into())
+                            Some(s) => simops::still_latched(
+                                &s.state,
+                                s.last_trip.as_ref(),
+                                self.opts.profile.process(simops::SIM_PROCESS).is_ok(),
                             ),
                         })),
                         _ => None,
                     }
                 }
                 Wait::Command(w) => self.command_progress(w, timed_out),
+                Wait::Gantry { command, sent_at } => {
+                    match self.link.sim_truth() {
+                        Some((gt, at)) if at > *sent_at && simops::gantry_done(command, &gt) => {
+                            Some(self.ok(crate::client::format_sim(&simops::info(&gt))))
+                        }
+                        _ if timed_out => Some(self.error(
+                            "the sim did not confirm the gantry command within 1.5 s (is the sim running?)".into(),
+                        )),
+                        _ => None,
+                    }
+                }
+                Wait::Reset(w) => self.reset_progress(w, now, timed_out),
             };
             match done {
                 Some(resp) => respond(p.stream, &resp),

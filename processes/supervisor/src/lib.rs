@@ -8,6 +8,7 @@ pub mod daemon;
 pub mod link;
 pub mod policy;
 pub mod profile;
+pub mod simops;
 
 // The control-socket protocol, its client and the operator set-point live in a shared crate
 // (the teleop process is a client too); re-exported under their old paths.

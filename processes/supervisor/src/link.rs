@@ -3,7 +3,7 @@
 //! management can be tested (and used with `[bus] enabled = false`) without iceoryx2.
 
 use crate::protocol::SafetyInfo;
-use artemis_msgs::{ControllerStatus, OperatorCommand};
+use artemis_msgs::{ControllerStatus, OperatorCommand, SimCommand, SimGroundTruth};
 use std::time::Instant;
 
 /// Why a link without the bus cannot publish.
@@ -31,6 +31,14 @@ pub trait Link {
     }
     /// The latest controller status and when it arrived, if any arrived since the link opened.
     fn controller_status(&self) -> Option<(ControllerStatus, Instant)> {
+        None
+    }
+    /// Publishes a sim command (gantry, reset); returns its `seq`.
+    fn send_sim(&mut self, _m: &SimCommand) -> Result<u64, String> {
+        Err(DISABLED.into())
+    }
+    /// The latest sim ground truth and when it arrived, if any arrived since the link opened.
+    fn sim_truth(&self) -> Option<(SimGroundTruth, Instant)> {
         None
     }
     /// Removes the iceoryx2 resources of dead nodes; returns a short report if anything was done.

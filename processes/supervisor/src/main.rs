@@ -59,9 +59,30 @@ fn main() -> ExitCode {
             json,
         } => (Request::Kill { process, signal }, json),
         Command::Restart { process, json } => (Request::Restart { process }, json),
+        Command::Gantry {
+            action,
+            height,
+            json,
+        } => {
+            match (action.as_str(), height) {
+                ("height", None) => usage_error(
+                    "gantry",
+                    clap::error::ErrorKind::MissingRequiredArgument,
+                    "gantry height needs the anchor height H in m".into(),
+                ),
+                ("on" | "off", Some(_)) => usage_error(
+                    "gantry",
+                    clap::error::ErrorKind::UnknownArgument,
+                    format!("gantry {action} takes no height"),
+                ),
+                _ => {}
+            }
+            (Request::Gantry { action, height }, json)
+        }
+        Command::Reset { json } => (Request::Reset, json),
     };
     let timeout = match req {
-        Request::Down | Request::Restart { .. } => Duration::from_secs(120),
+        Request::Down | Request::Restart { .. } | Request::Reset => Duration::from_secs(120),
         _ => Duration::from_secs(30),
     };
     match request(&run_dir, &req, timeout) {

@@ -16,6 +16,8 @@ fn help_exits_0_and_lists_the_subcommands_and_options() {
         "restart",
         "rearm",
         "command",
+        "gantry",
+        "reset",
         "down",
         "--run-dir",
         "--config-dir",
@@ -47,6 +49,12 @@ fn help_exits_0_and_lists_the_subcommands_and_options() {
         &["--mode", "stand", "passive", "none"],
     );
     check::help_lists(EXE, &["down", "--help"], &["--json"]);
+    check::help_lists(
+        EXE,
+        &["gantry", "--help"],
+        &["on", "off", "height", "[H]", "--json"],
+    );
+    check::help_lists(EXE, &["reset", "--help"], &["--json", "hardware"]);
 }
 
 #[test]
@@ -60,6 +68,11 @@ fn usage_errors_exit_2_naming_the_option() {
     check::usage_error(EXE, &["rearm", "--mode", "walk"], "--mode");
     check::usage_error(EXE, &["kill", "sim", "--signal"], "--signal");
     check::usage_error(EXE, &["up", "--json"], "--json");
+    check::usage_error(EXE, &["gantry"], "ACTION");
+    check::usage_error(EXE, &["gantry", "up"], "up");
+    check::usage_error(EXE, &["gantry", "height"], "height");
+    check::usage_error(EXE, &["gantry", "on", "2.0"], "takes no height");
+    check::usage_error(EXE, &["gantry", "height", "nan"], "H");
     check::usage_error(EXE, &["up", "--profile"], "--profile");
     check::usage_error(
         EXE,

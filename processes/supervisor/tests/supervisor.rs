@@ -339,6 +339,20 @@ command = ["sleep", "1000"]
     let o = sup.cli(&["rearm"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stdout).contains("no safety status"));
+    // No `sim` process (as in the hardware profile): the sim-only commands are refused, saying
+    // what to do on the robot instead.
+    for args in [&["reset"][..], &["gantry", "on"], &["gantry", "height", "2.0"]] {
+        let o = sup.cli(args);
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {out}");
+        assert!(
+            out.contains("simulation only") && out.contains("no \"sim\" process"),
+            "{args:?}: {out}"
+        );
+        assert!(out.contains("lab gantry"), "{out}");
+    }
+    let s = sup.status().expect("status");
+    assert_eq!(Sup::state(&s, "idle"), "running", "reset touched a process");
     assert!(sup.cli(&["restart", "idle"]).status.success());
     assert!(sup.down().success());
 }

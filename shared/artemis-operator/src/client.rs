@@ -62,6 +62,9 @@ pub fn format_status(s: &Status) -> String {
             p.last_exit.as_deref().unwrap_or("-")
         );
     }
+    if let Some(m) = &s.sim {
+        out += &format!("sim: {}\n", format_sim(m));
+    }
     if let Some(r) = &s.robot {
         out += &format!(
             "controller: {}{}  joint-state tick {}\n",
@@ -201,4 +204,23 @@ pub fn format_command_report(r: &CommandReport) -> String {
         out += &format!("not in force: {}\n", r.pending.join(", "));
     }
     out
+}
+
+/// The sim's gantry, hold and resets in one line (`artemis status`, `artemis gantry`).
+pub fn format_sim(s: &crate::protocol::SimInfo) -> String {
+    let [x, y, z] = s.gantry_anchor;
+    let gantry = if s.gantry {
+        format!(
+            "gantry engaged: anchor ({x:.2}, {y:.2}, {z:.2}) m, rope tension {:.0} N",
+            s.gantry_tension
+        )
+    } else {
+        format!("gantry released (anchor at {z:.2} m)")
+    };
+    format!(
+        "{gantry}; pelvis at {:.2} m{}; {} reset(s)",
+        s.base_height,
+        if s.held { ", held" } else { "" },
+        s.resets
+    )
 }

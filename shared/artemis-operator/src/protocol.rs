@@ -32,6 +32,18 @@ pub enum Request {
         /// Mode and set-point fields to set.
         setpoint: Setpoint,
     },
+    /// Simulation only: engage (`on`) or release (`off`) the gantry, or move its anchor to
+    /// `height` m (`height`).
+    Gantry {
+        /// `on`, `off` or `height`.
+        action: String,
+        /// The anchor height for `height`, m above the floor.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        height: Option<f64>,
+    },
+    /// Simulation only: stop the controller, put the robot back at the start keyframe (held),
+    /// start the controller again (PASSIVE); a re-arm then stands it up.
+    Reset,
     /// Stop everything and exit.
     Down,
 }
@@ -216,6 +228,29 @@ pub struct Status {
     /// The operator set-point this daemon publishes (None if the bus link is disabled).
     #[serde(default)]
     pub operator: Option<OperatorInfo>,
+    /// The simulation's gantry and resets (None without a sim ground truth on the bus).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim: Option<SimInfo>,
+}
+
+/// What the sim reports beyond the robot's sensors (`SimGroundTruth`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimInfo {
+    /// The gantry is engaged.
+    pub gantry: bool,
+    /// Gantry anchor `[x, y, z]` in the world, m.
+    #[serde(deserialize_with = "nulls_as_nan")]
+    pub gantry_anchor: [f64; 3],
+    /// Rope tension, N (0 = slack or released).
+    #[serde(deserialize_with = "null_as_nan")]
+    pub gantry_tension: f64,
+    /// True pelvis height, m.
+    #[serde(deserialize_with = "null_as_nan")]
+    pub base_height: f64,
+    /// The sim holds the robot (start-up or after a reset, until a command after a re-arm).
+    pub held: bool,
+    /// Resets so far.
+    pub resets: u64,
 }
 
 /// What the controller and the sim/hardware report.
