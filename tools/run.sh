@@ -6,5 +6,6 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 tools/setup.sh
-cargo build --release --bins
+# The same build as tools/artemis, so switching between the two rebuilds nothing.
+tools/build.sh
 exec target/release/artemis up "$@"
