@@ -282,7 +282,10 @@ fn run() -> Result<(), String> {
                 }
                 // A sim reset jumps the state: filters restart instead of judging the jump (the
                 // latch is kept; a re-arm still needs the cause gone).
-                if last_resets.replace(js.resets).is_some_and(|r| r != js.resets) {
+                if last_resets
+                    .replace(js.resets)
+                    .is_some_and(|r| r != js.resets)
+                {
                     eprintln!(
                         "artemis-safety: tick {}: state discontinuity (sim reset {}): checks restart",
                         js.header.seq, js.resets

@@ -123,7 +123,10 @@ enum Wait {
     /// (or refused), or at the deadline.
     Command(Box<CommandWait>),
     /// Answer once a ground truth sent after the command shows it carried out.
-    Gantry { command: SimCommand, sent_at: Instant },
+    Gantry {
+        command: SimCommand,
+        sent_at: Instant,
+    },
     /// `artemis reset`, step by step.
     Reset(ResetWait),
     /// Answer once everything is down.
@@ -142,7 +145,10 @@ enum ResetPhase {
     /// Waiting for the controller to exit.
     Stopping,
     /// Reset sent at this instant when the sim had done `resets_before` resets.
-    Resetting { sent_at: Instant, resets_before: u64 },
+    Resetting {
+        sent_at: Instant,
+        resets_before: u64,
+    },
     /// The controller is starting.
     Starting,
 }
@@ -778,7 +784,12 @@ impl Daemon {
     }
 
     /// One step of a [`Wait::Reset`]: the answer, once there is one.
-    fn reset_progress(&mut self, w: &mut ResetWait, now: Instant, timed_out: bool) -> Option<Response> {
+    fn reset_progress(
+        &mut self,
+        w: &mut ResetWait,
+        now: Instant,
+        timed_out: bool,
+    ) -> Option<Response> {
         if w.phase == ResetPhase::Stopping
             && w.controller.is_none_or(|i| self.procs[i].child.is_none())
         {

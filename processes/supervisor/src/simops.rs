@@ -107,15 +107,24 @@ pub fn still_latched(state: &str, trip: Option<&TripInfo>, sim: bool) -> String 
         "lift the robot on the gantry and move the limbs apart by hand"
     };
     let next = match t.check.as_str() {
-        "self_collision" => format!("links are still in contact ({}): {lift}, then re-arm", t.reason),
+        "self_collision" => format!(
+            "links are still in contact ({}): {lift}, then re-arm",
+            t.reason
+        ),
         "joint_position" | "joint_velocity" | "joint_torque" => {
-            format!("the joint is still outside its limit ({}): {lift}, then re-arm", t.reason)
+            format!(
+                "the joint is still outside its limit ({}): {lift}, then re-arm",
+                t.reason
+            )
         }
         "command_stale" | "command_non_finite" | "controller_heartbeat" => format!(
             "the controller's commands are not valid yet ({}): `artemis status` shows whether it runs; `artemis restart controller`, then re-arm",
             t.reason
         ),
-        _ => format!("the cause is still present ({}): remove it, then re-arm", t.reason),
+        _ => format!(
+            "the cause is still present ({}): remove it, then re-arm",
+            t.reason
+        ),
     };
     format!("re-arm refused: safety still {state} — {next}")
 }
@@ -147,7 +156,10 @@ mod tests {
         gt.non_foot_contacts = 3;
         let m = down_reason(&gt).unwrap();
         assert!(m.contains("0.18 m") && m.contains("3 contact"), "{m}");
-        assert!(m.contains("artemis reset") && m.contains("artemis gantry on"), "{m}");
+        assert!(
+            m.contains("artemis reset") && m.contains("artemis gantry on"),
+            "{m}"
+        );
         // Standing height but a knee on the ground: down too.
         gt.base_position[2] = 0.7;
         gt.non_foot_contacts = 1;

@@ -341,7 +341,11 @@ command = ["sleep", "1000"]
     assert!(String::from_utf8_lossy(&o.stdout).contains("no safety status"));
     // No `sim` process (as in the hardware profile): the sim-only commands are refused, saying
     // what to do on the robot instead.
-    for args in [&["reset"][..], &["gantry", "on"], &["gantry", "height", "2.0"]] {
+    for args in [
+        &["reset"][..],
+        &["gantry", "on"],
+        &["gantry", "height", "2.0"],
+    ] {
         let o = sup.cli(args);
         let out = String::from_utf8_lossy(&o.stdout);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {out}");

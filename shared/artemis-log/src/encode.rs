@@ -598,6 +598,11 @@ impl LogMessage for SimGroundTruth {
             "1 while the gantry is engaged (holds the pelvis when the rope is taut)",
             self.gantry as u64,
         );
+        v.u64(
+            "self_contacts",
+            "contacts between two robot links after this step (limbs touching each other)",
+            self.self_contacts as u64,
+        );
     }
 }
 

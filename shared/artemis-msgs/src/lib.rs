@@ -602,8 +602,11 @@ message! {
         pub non_foot_contacts: u8,
         /// 1 while the gantry is engaged (the rope holds the pelvis when taut).
         pub gantry: u8,
+        /// Contacts between two robot links after this step (saturates at 255): limbs touching
+        /// each other (physical self-collision).
+        pub self_contacts: u8,
         /// Explicit padding; always zero.
-        pub _pad: [u8; 4],
+        pub _pad: [u8; 3],
     }
 }
 

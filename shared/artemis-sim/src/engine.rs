@@ -537,6 +537,7 @@ impl MujocoSim {
         gt.sim_tick = self.steps;
         gt.non_foot_contacts = self.non_foot_ground_contacts().min(255) as u8;
         gt.gantry = u8::from(self.gantry.engaged);
+        gt.self_contacts = self.self_contacts().0.min(255) as u8;
         gt.gantry_anchor = self.gantry.anchor;
         gt.gantry_tension = self.gantry.tension;
     }
@@ -568,6 +569,31 @@ impl MujocoSim {
             }
         }
         n
+    }
+
+    /// Contacts between two robot links after the last step, and the bodies of the first one
+    /// (names by [`MujocoSim::body_name`]). Allocation-free.
+    pub fn self_contacts(&self) -> (u32, Option<(usize, usize)>) {
+        let bodyid = self.data.model().geom_bodyid();
+        let (mut n, mut first) = (0, None);
+        for c in self.data.contact() {
+            let (Some(&b1), Some(&b2)) = (
+                bodyid.get(c.geom[0] as usize),
+                bodyid.get(c.geom[1] as usize),
+            ) else {
+                continue;
+            };
+            if b1 != 0 && b2 != 0 {
+                n += 1;
+                first.get_or_insert((b1 as usize, b2 as usize));
+            }
+        }
+        (n, first)
+    }
+
+    /// Name of body `b` ("" if out of range).
+    pub fn body_name(&self, b: usize) -> &str {
+        self.body_names.get(b).map_or("", |s| s.as_str())
     }
 
     /// Drives the joints with `t` for one time step: τ = clamp(tau0 − kp·q − kd·q̇), evaluated by

@@ -78,7 +78,11 @@ impl GantryConfig {
             ));
         }
         if !self.attach.iter().all(|x| x.is_finite()) {
-            return Err(("gantry.attach", format!("{:?}", self.attach), "must be finite"));
+            return Err((
+                "gantry.attach",
+                format!("{:?}", self.attach),
+                "must be finite",
+            ));
         }
         if !pos(self.max_tension) {
             return Err((

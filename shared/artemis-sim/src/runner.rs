@@ -145,6 +145,8 @@ pub struct SimRunner {
     /// After a reset: the hold ends only on a command applied after safety went from
     /// HALT_DAMPING back to OK (a re-arm), not on a command of the controller from before.
     await_rearm: RearmWait,
+    /// Robot links touched each other after the last step.
+    touching: bool,
     controller: PeerWait,
     safety: PeerWait,
     tick: u64,
@@ -216,6 +218,7 @@ impl SimRunner {
             sim_cmd_sub: bus.subscriber()?,
             start,
             await_rearm: RearmWait::No,
+            touching: false,
             controller: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             safety: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             tick: 1,
@@ -257,11 +260,10 @@ impl SimRunner {
         c.fallback_damping_ticks = self.guard.fallback_ticks;
         c.controller_misses = self.controller.total_misses;
         c.safety_misses = self.safety.total_misses;
-        c.rejected_samples =
-            self.cmd_sub.rejected()
-                + self.safety_sub.rejected()
-                + self.push_sub.rejected()
-                + self.sim_cmd_sub.rejected();
+        c.rejected_samples = self.cmd_sub.rejected()
+            + self.safety_sub.rejected()
+            + self.push_sub.rejected()
+            + self.sim_cmd_sub.rejected();
         c.pushes = self.pusher.accepted;
         c.pushes_rejected = self.pusher.rejected;
         c.pushes_unknown_body = self.pusher.unknown_body;
@@ -558,6 +560,19 @@ impl SimRunner {
             let _ = self.pusher.offer(&mut self.sim, &p);
         }
         self.sim.step(&self.targets);
+        // Say when limbs start touching each other (once per episode, naming the first pair).
+        let (n, pair) = self.sim.self_contacts();
+        if n > 0
+            && !self.touching
+            && let Some((a, b)) = pair
+        {
+            eprintln!(
+                "artemis-sim: tick {k}: self-contact {}/{} ({n} contacts)",
+                self.sim.body_name(a),
+                self.sim.body_name(b)
+            );
+        }
+        self.touching = n > 0;
         self.pusher.after_step(&mut self.sim);
         self.sim.applied_torque(&mut self.tau);
         if self.held {

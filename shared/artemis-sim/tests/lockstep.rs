@@ -382,7 +382,9 @@ fn a_reset_on_the_bus_holds_the_robot_until_a_command_after_a_re_arm() {
     assert!(gt.base_position[2] < 0.19, "{:?}", gt.base_position);
 
     // Gantry commands are carried out and show in the ground truth; a bad height is refused.
-    sim_pub.publish(&SimCommand::new(SimAction::GantryOn)).unwrap();
+    sim_pub
+        .publish(&SimCommand::new(SimAction::GantryOn))
+        .unwrap();
     let mut height = SimCommand::new(SimAction::GantryHeight);
     height.height = 1.9;
     sim_pub.publish(&height).unwrap();
@@ -392,20 +394,30 @@ fn a_reset_on_the_bus_holds_the_robot_until_a_command_after_a_re_arm() {
     runner.sim().fill_ground_truth(&mut gt);
     assert_eq!((gt.gantry, gt.gantry_anchor[2]), (1, 1.9));
     assert_eq!(runner.counters().sim_commands_rejected, 1);
-    sim_pub.publish(&SimCommand::new(SimAction::GantryOff)).unwrap();
+    sim_pub
+        .publish(&SimCommand::new(SimAction::GantryOff))
+        .unwrap();
 
     // Reset with safety OK and the controller still commanding: held until a re-arm.
     sim_pub.publish(&SimCommand::new(SimAction::Reset)).unwrap();
     steps(&mut runner, 200);
     runner.sim().fill_ground_truth(&mut gt);
     assert!(runner.is_held() && gt.gantry == 0);
-    assert!((gt.base_position[2] - 0.2).abs() < 1e-9, "{:?}", gt.base_position);
+    assert!(
+        (gt.base_position[2] - 0.2).abs() < 1e-9,
+        "{:?}",
+        gt.base_position
+    );
     assert_eq!(runner.counters().resets, 1);
     let mut last = None;
     while let Ok(Some(js)) = js_sub.receive() {
         last = Some(js);
     }
-    assert_eq!(last.unwrap().resets, 1, "joint states carry the discontinuity");
+    assert_eq!(
+        last.unwrap().resets,
+        1,
+        "joint states carry the discontinuity"
+    );
     let mut last = None;
     while let Ok(Some(g)) = gt_sub.receive() {
         last = Some(g);

@@ -54,9 +54,10 @@ fn collapse(self_collision: bool, ticks: usize) -> ((f64, String, String), f64) 
 
 #[test]
 fn a_damped_collapse_keeps_every_robot_geom_pair_at_its_contact_margin() {
+    // 21 link geoms: 210 pairs minus parent-child and the Appendix A exclusions leave the 161
+    // pairs the safety check tests (docs/SAFETY.md), from the same list.
     let pairs = load().self_collision_pairs().len();
-    // 21 bodies; minus same-body, parent-child and the Appendix A exclusions.
-    assert!(pairs > 100 && pairs < 300, "{pairs} pairs");
+    assert_eq!(pairs, 161);
     // 10 s: the arms settle onto the folded legs only after several seconds.
     let ((d, a, b), h) = collapse(true, 10_000);
     assert!(h < 0.5, "the robot did not collapse (pelvis at {h:.3} m)");
@@ -102,19 +103,30 @@ fn a_damped_robot_on_the_gantry_hangs_near_its_standing_height() {
         (standing - h) < 0.1,
         "hanging at {h:.3} m, standing {standing:.3} m"
     );
-    assert_eq!(gt.non_foot_contacts, 0, "a link other than the feet is down");
+    assert_eq!(
+        gt.non_foot_contacts, 0,
+        "a link other than the feet is down"
+    );
     assert!(gt.gantry == 1 && gt.gantry_tension > 50.0, "{gt:?}");
     // Upright: the body z axis within 15° of vertical.
     let [x, y, _, _] = gt.base_quat;
     let up_z = 1.0 - 2.0 * (x * x + y * y);
-    assert!(up_z > 15f64.to_radians().cos(), "tilted: {:?}", gt.base_quat);
+    assert!(
+        up_z > 15f64.to_radians().cos(),
+        "tilted: {:?}",
+        gt.base_quat
+    );
     // Lowering the anchor by 0.3 m lowers the robot; releasing it drops it to the floor.
     assert!(sim.set_gantry_height(cfg.anchor_height - 0.3));
     for _ in 0..3000 {
         sim.step(&t);
     }
     sim.fill_ground_truth(&mut gt);
-    assert!(gt.base_position[2] < h - 0.1, "{:.3} vs {h:.3}", gt.base_position[2]);
+    assert!(
+        gt.base_position[2] < h - 0.1,
+        "{:.3} vs {h:.3}",
+        gt.base_position[2]
+    );
     sim.release_gantry();
     for _ in 0..3000 {
         sim.step(&t);
@@ -144,6 +156,9 @@ fn a_reset_goes_back_to_the_keyframe_at_rest_without_turning_back_the_clock() {
     let mut gt = SimGroundTruth::default();
     sim.fill_ground_truth(&mut gt);
     assert!(gt.base_lin_vel.iter().all(|v| *v == 0.0));
-    assert!((gt.base_position[2] - 0.8846).abs() < 1e-3, "{:?}", gt.base_position);
+    assert!(
+        (gt.base_position[2] - 0.8846).abs() < 1e-3,
+        "{:?}",
+        gt.base_position
+    );
 }
-
