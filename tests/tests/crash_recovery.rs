@@ -75,7 +75,8 @@ fn until(s: &mut Stack, v: &mut View, within: Duration, what: &str, pred: impl F
         assert!(
             Instant::now() < end,
             "timed out waiting for {what}; last truth {:?}, safety {:?}, controller {:?}\nsupervisor log:\n{}",
-            v.truth.map(|t| (t.base_position, t.held, t.gantry, t.non_foot_contacts)),
+            v.truth
+                .map(|t| (t.base_position, t.held, t.gantry, t.non_foot_contacts)),
             v.safety,
             v.controller,
             s.log("supervisor")
@@ -104,7 +105,9 @@ fn until(s: &mut Stack, v: &mut View, within: Duration, what: &str, pred: impl F
 /// Pauses `d` of wall time while still draining the bus.
 fn pause(s: &mut Stack, v: &mut View, d: Duration) {
     let end = Instant::now() + d;
-    until(s, v, d + Duration::from_secs(5), "the pause", |_| Instant::now() >= end);
+    until(s, v, d + Duration::from_secs(5), "the pause", |_| {
+        Instant::now() >= end
+    });
 }
 
 fn standing(v: &View) -> bool {
@@ -126,7 +129,13 @@ fn up(tag: &str) -> (Stack, Sup, View) {
     );
     let sup = Sup { run_dir };
     let mut v = View::default();
-    until(&mut s, &mut v, Duration::from_secs(120), "the robot standing", standing);
+    until(
+        &mut s,
+        &mut v,
+        Duration::from_secs(120),
+        "the robot standing",
+        standing,
+    );
     (s, sup, v)
 }
 
@@ -142,9 +151,13 @@ fn kill_and_wait(s: &mut Stack, sup: &Sup, v: &mut View) {
 /// Restart the controller: PASSIVE, safety still latched.
 fn restart(s: &mut Stack, sup: &Sup, v: &mut View) {
     sup.ok(&["restart", "controller"]);
-    until(s, v, Duration::from_secs(60), "the new controller PASSIVE", |v| {
-        v.controller == Some(FsmState::Passive)
-    });
+    until(
+        s,
+        v,
+        Duration::from_secs(60),
+        "the new controller PASSIVE",
+        |v| v.controller == Some(FsmState::Passive),
+    );
     assert_eq!(v.safety, Some(SafetyState::HaltDamping));
 }
 
@@ -158,9 +171,13 @@ fn rearm_to_stand(s: &mut Stack, sup: &Sup, v: &mut View, height: f64) {
         v.states.contains(&FsmState::Stand) && standing(v)
     });
     let state = t0.elapsed().as_secs_f64();
-    until(s, v, STAND_WITHIN, "the standing height after the re-arm", |v| {
-        standing(v) && v.truth.is_some_and(|t| t.base_position[2] > height - 0.03)
-    });
+    until(
+        s,
+        v,
+        STAND_WITHIN,
+        "the standing height after the re-arm",
+        |v| standing(v) && v.truth.is_some_and(|t| t.base_position[2] > height - 0.03),
+    );
     eprintln!(
         "STAND {state:.1} s and the standing height {:.1} s after the re-arm",
         t0.elapsed().as_secs_f64()
@@ -201,7 +218,10 @@ fn on_the_gantry_a_killed_controller_leaves_the_robot_hanging_and_the_readme_flo
 fn without_the_gantry_the_collapsed_robot_is_reset_and_the_readme_flow_stands_it_up() {
     let (mut s, sup, mut v) = up("reset");
     let out = sup.ok(&["status"]);
-    assert!(out.contains("gantry released"), "the gantry is off by default: {out}");
+    assert!(
+        out.contains("gantry released"),
+        "the gantry is off by default: {out}"
+    );
     kill_and_wait(&mut s, &sup, &mut v);
     let t = v.truth.unwrap();
     assert!(
@@ -223,11 +243,17 @@ fn without_the_gantry_the_collapsed_robot_is_reset_and_the_readme_flow_stands_it
 
     let out = sup.ok(&["reset"]);
     assert!(out.contains("artemis rearm"), "{out}");
-    until(&mut s, &mut v, Duration::from_secs(30), "the reset robot, held", |v| {
-        v.truth
-            .is_some_and(|t| t.resets == 1 && t.held == 1 && t.base_position[2] > 0.85)
-            && v.controller == Some(FsmState::Passive)
-    });
+    until(
+        &mut s,
+        &mut v,
+        Duration::from_secs(30),
+        "the reset robot, held",
+        |v| {
+            v.truth
+                .is_some_and(|t| t.resets == 1 && t.held == 1 && t.base_position[2] > 0.85)
+                && v.controller == Some(FsmState::Passive)
+        },
+    );
     // Safety stays latched through the reset: nothing moves until the operator re-arms.
     pause(&mut s, &mut v, Duration::from_millis(500));
     assert_eq!(v.safety, Some(SafetyState::HaltDamping));

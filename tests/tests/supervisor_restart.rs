@@ -1,6 +1,6 @@
 //! The supervisor (`artemis`) driving the real lockstep stack (docs/SUPERVISOR.md): kill the controller, see
 //! safety latch; restart it through the supervisor, see it reconnect and stay PASSIVE with safety
-//! still latched; re-arm, see it STAND again. Then 20 kill/restart cycles leave no dead iceoryx2
+//! still latched; re-arm, see it STAND again (on the gantry). Then 20 kill/restart cycles leave no dead iceoryx2
 //! node, no zombie and no stale shared memory.
 
 use std::path::Path;
@@ -123,6 +123,9 @@ fn controller_restart_through_the_supervisor_stays_passive_until_rearm_and_cycle
         assert_eq!(sup.proc(name).1, "running");
     }
     let (sim_pid, safety_pid) = (sup.pid("sim"), sup.pid("safety"));
+    // On the gantry, as a lab runs the robot: without it the damped robot is on the floor by
+    // the time the new controller is up, and a re-arm from there is refused (crash_recovery.rs).
+    sup.ok(&["gantry", "on"]);
 
     // Kill: safety latches; the supervisor does not restart an operator kill.
     sup.ok(&["kill", "controller"]);

@@ -116,6 +116,19 @@ impl Run {
                 "fell: a link other than the feet touches the ground on tick {}",
                 t.header.seq
             );
+            // Limbs collide in the sim as on the robot: a swing through the other leg shows.
+            assert_eq!(
+                t.self_contacts,
+                0,
+                "limbs touch each other on tick {} (the sim log names the pair): {}",
+                t.header.seq,
+                self.s
+                    .log("sim")
+                    .lines()
+                    .filter(|l| l.contains("self-contact"))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
         }
         for c in self.statuses(from, until) {
             assert_eq!(c.state(), Ok(state), "left {state:?} on tick {}", c.tick);
