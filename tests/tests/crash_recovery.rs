@@ -240,6 +240,15 @@ fn without_the_gantry_the_collapsed_robot_is_reset_and_the_readme_flow_stands_it
         "{msg}"
     );
     assert_eq!(v.safety, Some(SafetyState::HaltDamping));
+    // Into PASSIVE too: the restarted controller's auto_stand would stand it up once safety
+    // is OK (it did, and tripped joint_velocity on the floor).
+    let o = sup.cli(&["rearm", "--mode", "passive"]);
+    assert_eq!(o.status.code(), Some(1));
+    pause(&mut s, &mut v, Duration::from_millis(300));
+    assert_eq!(
+        (v.safety, v.controller),
+        (Some(SafetyState::HaltDamping), Some(FsmState::Passive))
+    );
 
     let out = sup.ok(&["reset"]);
     assert!(out.contains("artemis rearm"), "{out}");

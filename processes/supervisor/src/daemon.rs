@@ -961,10 +961,10 @@ impl Daemon {
                 if !self.link.enabled() {
                     return respond(stream, &self.error(crate::link::DISABLED.into()));
                 }
-                // A re-arm that stands the robot up is refused while it lies on the floor (sim
-                // ground truth); into PASSIVE nothing moves, so that one goes through.
-                if level != Some(ModeRequest::Passive)
-                    && let Some((gt, _)) = self.link.sim_truth()
+                // Refused while the robot lies on the floor (sim ground truth), whatever the mode:
+                // a restarted controller's auto_stand (or a re-arm's stand request) would start
+                // STAND from there once safety is OK.
+                if let Some((gt, _)) = self.link.sim_truth()
                     && let Some(why) = simops::down_reason(&gt)
                 {
                     self.say(&why);

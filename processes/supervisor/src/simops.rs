@@ -72,8 +72,9 @@ pub fn info(gt: &SimGroundTruth) -> SimInfo {
     }
 }
 
-/// Why a re-arm that would stand the robot up is refused before it is sent: the robot is down
-/// (sim ground truth), so STAND would try to get up from the floor. None = go ahead.
+/// Why a re-arm is refused before it is sent: the robot is down (sim ground truth), and once
+/// safety is OK the controller's pending stand request (a re-arm's, or `auto_stand` after a
+/// restart) would start STAND from the floor. None = go ahead.
 pub fn down_reason(gt: &SimGroundTruth) -> Option<String> {
     let h = gt.base_position[2];
     let on_ground = gt.non_foot_contacts;
@@ -90,7 +91,7 @@ pub fn down_reason(gt: &SimGroundTruth) -> Option<String> {
     Some(format!(
         "re-arm refused: {what}; STAND cannot get up from the floor. Next: `artemis reset` puts \
          it back at the stand keyframe (held), or `artemis gantry on` and `artemis gantry height \
-         H` lift it; then `artemis rearm`. (`artemis rearm --mode passive` re-arms without moving.)"
+         H` lift it; then `artemis rearm`."
     ))
 }
 
