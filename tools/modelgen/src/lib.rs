@@ -543,7 +543,9 @@ fn collision_toml(desc: &Description) -> String {
         "# V-HACD decomposition of Section 3.1.2 (no CAD is public); see models/README.md.\n",
     );
     s.push_str("# `line_foot = true` marks the heel-to-toe capsule that touches the ground.\n");
-    s.push_str("# `ignore`: link pairs never checked (Appendix A); models/artemis.xml excludes the same\n");
+    s.push_str(
+        "# `ignore`: link pairs never checked (Appendix A); models/artemis.xml excludes the same\n",
+    );
     s.push_str("# pairs from MuJoCo's self-collision. Adjacent links are skipped anyway.\n");
     s.push_str("ignore = [\n");
     for (a, b) in &desc.ignore {

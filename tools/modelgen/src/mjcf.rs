@@ -156,7 +156,11 @@ fn write_excludes(out: &mut String, desc: &Description) {
     let mut seen: Vec<(String, String)> = Vec::new();
     for (a, b) in &desc.ignore {
         let (ba, bb) = (desc.moving_parent(a), desc.moving_parent(b));
-        if ba == bb || seen.iter().any(|(x, y)| (x == ba && y == bb) || (x == bb && y == ba)) {
+        if ba == bb
+            || seen
+                .iter()
+                .any(|(x, y)| (x == ba && y == bb) || (x == bb && y == ba))
+        {
             continue;
         }
         seen.push((ba.to_string(), bb.to_string()));
@@ -197,7 +201,9 @@ pub fn write(desc: &Description, model: &Model) -> Result<String, GenError> {
     s.push_str("     joint range = hard limits where Appendix C gives them, motors clamp at the soft torque limits.\n");
     s.push_str("     Robot geoms collide with the floor (bit 1) and with each other (bit 2: contype 3, conaffinity 2)\n");
     s.push_str("     except adjacent links (MuJoCo's parent filter) and the Appendix A pairs in <contact>, the list\n");
-    s.push_str("     the safety process's self-collision check reads from artemis-collision.toml. -->\n");
+    s.push_str(
+        "     the safety process's self-collision check reads from artemis-collision.toml. -->\n",
+    );
     s.push_str("<mujoco model=\"artemis\">\n");
     s.push_str("  <compiler angle=\"radian\" autolimits=\"true\"/>\n");
     let _ = writeln!(
