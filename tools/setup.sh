@@ -2,7 +2,11 @@
 # Everything a fresh Debian machine with the Rust toolchain and Python 3 + pip needs, beyond
 # what cargo fetches: Debian packages (urdfdom's check_urdf, used by the model tests; libudev's
 # headers and pkg-config, which gilrs needs to build the teleop's gamepad support) and the
-# pinned MuJoCo shared library in .deps/ (tools/setup-deps.sh). Idempotent.
+# pinned MuJoCo shared library in .deps/ (tools/setup-deps.sh). Rendering logs to video
+# (`artemis-analyze render`) needs an OpenGL context without a display or GPU: Mesa's EGL
+# with its software device (llvmpipe: libegl1, libegl-mesa0, libgl1-mesa-dri; libgl1 is the
+# libGL.so.1 MuJoCo loads its GL functions from), ffmpeg to encode MP4 and GIF, and a
+# TrueType font for the text (fonts-dejavu-core). Idempotent.
 #
 # `tools/setup.sh --qp-compare` also installs the offline QP solver comparison's Python packages
 # (tools/qp-compare/requirements.txt) into the project-local .venv/ (tools/qp-compare/setup.sh);
@@ -10,7 +14,8 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-apt_packages=(liburdfdom-tools libudev-dev pkg-config)
+apt_packages=(liburdfdom-tools libudev-dev pkg-config
+    libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri ffmpeg fonts-dejavu-core)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -7,6 +7,7 @@
 //! second, not per wall second.
 
 pub mod plot;
+pub mod render;
 
 use artemis_log::metrics;
 use artemis_log::read::LogFile;

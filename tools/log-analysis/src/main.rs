@@ -2,15 +2,19 @@
 //!
 //! Usage: `artemis-analyze LOG.mcap [--out DIR] [--from S] [--to S] [--signed-power]
 //! [--cot-window S] [--v-min V] [--contact-force N]` prints the summary table and writes `DIR/series.csv` (and PNG plots);
-//! `artemis-analyze recover IN.mcap OUT.mcap` rewrites a log cut short by SIGKILL.
+//! `artemis-analyze recover IN.mcap OUT.mcap` rewrites a log cut short by SIGKILL;
+//! `artemis-analyze render LOG.mcap --output OUT.{mp4,gif,png}` draws the run (video, or a
+//! contact sheet with `--sheet N`).
 
+use artemis_log_analysis::render::{self, BaseChoice, Camera, RenderOptions};
 use artemis_log_analysis::{Options, analyze, extract};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The Chapter 4 measures of an artemis-logger MCAP file: prints the summary table and, with
 /// `--out`, writes `DIR/series.csv` and PNG plots. `artemis-analyze recover IN OUT` rewrites a
-/// log cut short by SIGKILL.
+/// log cut short by SIGKILL; `artemis-analyze render LOG --output OUT` draws it as a video or a
+/// contact sheet.
 #[derive(clap::Parser, Debug)]
 #[command(
     name = "artemis-analyze",
@@ -62,6 +66,111 @@ enum Command {
         #[arg(value_name = "OUT.mcap")]
         output: PathBuf,
     },
+    /// Draw the run: a video (MP4 or GIF by extension) or, with --sheet N, a PNG contact sheet.
+    /// The model is posed from the measured joint angles and the base pose (kinematics only).
+    Render(RenderArgs),
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_override_self = true)]
+struct RenderArgs {
+    /// The log to draw (MCAP, from artemis-logger).
+    #[arg(value_name = "LOG.mcap")]
+    input: PathBuf,
+    /// Output file: .mp4 or .gif (a video), or .png with --sheet.
+    #[arg(long, short, value_name = "FILE")]
+    output: PathBuf,
+    /// From this robot time, s [default: the log's start].
+    #[arg(long, value_name = "S", value_parser = non_negative, allow_negative_numbers = true)]
+    from: Option<f64>,
+    /// Up to this robot time, s [default: the log's end].
+    #[arg(long, value_name = "S", value_parser = non_negative, allow_negative_numbers = true)]
+    to: Option<f64>,
+    /// Frames per second of robot time (video).
+    #[arg(long, value_name = "FPS", default_value_t = 30.0, value_parser = fps)]
+    fps: f64,
+    /// Image (or tile) size, px.
+    #[arg(long, value_name = "WxH", default_value = "640x480", value_parser = size)]
+    size: (usize, usize),
+    /// Camera: follow (tracks the pelvis, turns with it), side, front (track it, world-fixed
+    /// view) or fixed (still).
+    #[arg(long, value_enum, default_value_t = Camera::Follow)]
+    camera: Camera,
+    /// Base pose: auto (ground truth in a sim log, else the estimate), truth or estimate.
+    #[arg(long, value_enum, default_value_t = BaseChoice::Auto)]
+    base: BaseChoice,
+    /// Write one PNG with N frames spread over the window in a grid, times under them.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=400))]
+    sheet: Option<u16>,
+    /// No overlays (force arrows, footstep, CoM target, push, text).
+    #[arg(long)]
+    no_overlays: bool,
+    /// MuJoCo model [default: the repository's models/artemis.xml].
+    #[arg(long, value_name = "PATH")]
+    mjcf: Option<PathBuf>,
+}
+
+/// Frames per second in (0, 1000].
+fn fps(v: &str) -> Result<f64, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite() && *x > 0.0 && *x <= 1000.0)
+        .ok_or_else(|| "expected frames per second in (0, 1000]".into())
+}
+
+/// `WxH`, each 16..=4096 px.
+fn size(v: &str) -> Result<(usize, usize), String> {
+    let bad =
+        || format!("expected WIDTHxHEIGHT in pixels (16 to 4096 each), e.g. 640x480, not `{v}`");
+    let (w, h) = v.split_once(['x', 'X']).ok_or_else(bad)?;
+    let n = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|x| (16..=4096).contains(x))
+    };
+    Ok((n(w).ok_or_else(bad)?, n(h).ok_or_else(bad)?))
+}
+
+fn render(a: RenderArgs) -> Result<(), String> {
+    let log = artemis_log::read::read_file(&a.input).map_err(|e| e.to_string())?;
+    if let Some(t) = &log.truncated {
+        eprintln!(
+            "warning: {} is incomplete ({t}); drawing the {} complete chunks",
+            a.input.display(),
+            log.chunks
+        );
+    }
+    let mut o = RenderOptions {
+        from: a.from,
+        to: a.to,
+        fps: a.fps,
+        width: a.size.0,
+        height: a.size.1,
+        camera: a.camera,
+        base: a.base,
+        overlays: !a.no_overlays,
+        ..RenderOptions::default()
+    };
+    if let Some(m) = a.mjcf {
+        o.mjcf = m;
+    }
+    let in_log = |e: render::RenderError| format!("{}: {e}", a.input.display());
+    let s = match a.sheet {
+        Some(n) => render::render_sheet(&log, &o, n as usize, &a.output),
+        None => render::render_video(&log, &o, &a.output),
+    }
+    .map_err(in_log)?;
+    say(&format!(
+        "wrote {} ({} {} over {:.3}–{:.3} s, base {:?})\n",
+        a.output.display(),
+        s.frames,
+        if a.sheet.is_some() { "tiles" } else { "frames" },
+        s.window.0,
+        s.window.1,
+        s.base
+    ));
+    Ok(())
 }
 
 /// A finite number ≥ 0.
@@ -73,6 +182,9 @@ fn non_negative(v: &str) -> Result<f64, String> {
 }
 
 fn run(args: Args) -> Result<(), String> {
+    if let Some(Command::Render(a)) = args.command {
+        return render(a);
+    }
     if let Some(Command::Recover { input, output }) = &args.command {
         let log = artemis_log::recover(input, output).map_err(|e| e.to_string())?;
         eprintln!(
@@ -148,6 +260,20 @@ fn say(s: &str) {
 
 fn main() -> ExitCode {
     let args = <Args as clap::Parser>::parse();
+    if let Some(Command::Render(RenderArgs {
+        from: Some(from),
+        to: Some(to),
+        ..
+    })) = &args.command
+        && from >= to
+    {
+        <Args as clap::CommandFactory>::command()
+            .error(
+                clap::error::ErrorKind::ValueValidation,
+                format!("--from {from} must be before --to {to}"),
+            )
+            .exit();
+    }
     if let Some(to) = args.to
         && args.from >= to
     {

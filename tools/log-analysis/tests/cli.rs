@@ -21,6 +21,29 @@ fn help_exits_0_and_lists_the_options() {
             "--contact-force",
             "--urdf",
             "recover",
+            "render",
+        ],
+    );
+    check::help_lists(
+        EXE,
+        &["render", "--help"],
+        &[
+            "LOG.mcap",
+            "--output",
+            "--from",
+            "--to",
+            "--fps",
+            "--size",
+            "--camera",
+            "follow",
+            "side",
+            "front",
+            "fixed",
+            "--base",
+            "estimate",
+            "--sheet",
+            "--no-overlays",
+            "--mjcf",
         ],
     );
 }
@@ -34,6 +57,39 @@ fn bad_arguments_exit_2_naming_the_option() {
     check::usage_error(EXE, &[], "LOG.mcap");
     check::usage_error(EXE, &["recover", "in.mcap"], "OUT.mcap");
     check::usage_error(EXE, &["x.mcap", "--frobnicate"], "--frobnicate");
+    check::usage_error(EXE, &["render", "x.mcap"], "--output");
+    check::usage_error(
+        EXE,
+        &["render", "x.mcap", "-o", "a.mp4", "--camera", "top"],
+        "--camera",
+    );
+    check::usage_error(
+        EXE,
+        &["render", "x.mcap", "-o", "a.mp4", "--fps", "0"],
+        "--fps",
+    );
+    check::usage_error(
+        EXE,
+        &["render", "x.mcap", "-o", "a.mp4", "--size", "64x"],
+        "--size",
+    );
+    check::usage_error(
+        EXE,
+        &["render", "x.mcap", "-o", "a.mp4", "--sheet", "0"],
+        "--sheet",
+    );
+    check::usage_error(
+        EXE,
+        &["render", "x.mcap", "-o", "a.mp4", "--base", "gps"],
+        "--base",
+    );
+    check::usage_error(
+        EXE,
+        &[
+            "render", "x.mcap", "-o", "a.mp4", "--from", "3", "--to", "1",
+        ],
+        "--from",
+    );
 }
 
 #[test]
