@@ -162,13 +162,15 @@ fn render(a: RenderArgs) -> Result<(), String> {
     }
     .map_err(in_log)?;
     say(&format!(
-        "wrote {} ({} {} over {:.3}–{:.3} s, base {:?})\n",
+        "wrote {} ({} {} over {:.3}–{:.3} s of robot time, base {:?}; drawn in {:.1} s, {:.1} frames/s)\n",
         a.output.display(),
         s.frames,
         if a.sheet.is_some() { "tiles" } else { "frames" },
         s.window.0,
         s.window.1,
-        s.base
+        s.base,
+        s.seconds,
+        s.frames as f64 / s.seconds.max(1e-9),
     ));
     Ok(())
 }

@@ -316,6 +316,8 @@ pub struct Summary {
     pub window: (f64, f64),
     /// Base pose source used.
     pub base: BaseChoice,
+    /// Wall time of drawing and encoding (the frame loop, not reading the log), s.
+    pub seconds: f64,
 }
 
 /// Renders `[from, to]` of the log into the video `out` (`.mp4` or `.gif`).
@@ -325,6 +327,7 @@ pub fn render_video(log: &LogFile, o: &RenderOptions, out: &Path) -> Result<Summ
     let mut r = Renderer::new(log, o)?;
     let (from, to) = window(r.timeline(), o.from, o.to)?;
     let times = frame_times(from, to, o.fps);
+    let t0 = std::time::Instant::now();
     let mut video = encode::Video::start(kind, out, o.width, o.height, o.fps)?;
     for &t in &times {
         video.push(r.frame(t)?)?;
@@ -334,6 +337,7 @@ pub fn render_video(log: &LogFile, o: &RenderOptions, out: &Path) -> Result<Summ
         frames: times.len(),
         window: (from, to),
         base: r.timeline().base,
+        seconds: t0.elapsed().as_secs_f64(),
     })
 }
 
@@ -359,6 +363,7 @@ pub fn render_sheet(
     let (w, h) = r.size();
     let (rows, cols) = sheet_grid(n);
     let (sw, sh) = (cols * w, rows * (h + CAPTION));
+    let t0 = std::time::Instant::now();
     let mut sheet = vec![255u8; sw * sh * 3];
     for (k, &t) in times.iter().enumerate() {
         let img = r.frame(t)?;
@@ -388,5 +393,6 @@ pub fn render_sheet(
         frames: times.len(),
         window: (from, to),
         base: r.timeline().base,
+        seconds: t0.elapsed().as_secs_f64(),
     })
 }
