@@ -396,3 +396,33 @@ pub fn render_sheet(
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_video_lasts_its_window_with_one_frame_per_period() {
+        let t = frame_times(2.0, 3.0, 10.0);
+        assert_eq!(t.len(), 10);
+        assert!((t[0] - 2.0).abs() < 1e-12 && (t[9] - 2.9).abs() < 1e-12);
+        // 0.1 s at 30 fps is 3 frames (not 2 by rounding 2.9999…); shorter than a frame is one.
+        assert_eq!(frame_times(0.0, 0.1, 30.0).len(), 3);
+        assert_eq!(frame_times(1.0, 1.001, 30.0), vec![1.0]);
+    }
+
+    #[test]
+    fn a_sheet_spreads_its_tiles_over_the_window_ends_included() {
+        assert_eq!(sheet_times(0.0, 1.0, 5), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(sheet_times(3.0, 4.0, 1), vec![3.0]);
+        assert_eq!(sheet_grid(1), (1, 1));
+        assert_eq!(sheet_grid(5), (2, 3));
+        assert_eq!(sheet_grid(8), (3, 3));
+        assert_eq!(sheet_grid(9), (3, 3));
+        assert_eq!(sheet_grid(12), (3, 4));
+        for n in 1..50 {
+            let (r, c) = sheet_grid(n);
+            assert!(r * c >= n && (r - 1) * c < n, "{n}: {r}x{c}");
+        }
+    }
+}

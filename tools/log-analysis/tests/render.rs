@@ -231,6 +231,38 @@ fn consecutive_frames_differ_while_the_robot_moves_and_not_while_it_stands_still
     assert!(moving.iter().all(|&n| n > 20), "changed pixels {moving:?}");
 }
 
+#[test]
+fn the_estimate_is_drawn_on_request() {
+    let log = read_file(log()).unwrap();
+    let truth = Timeline::from_log(&log, BaseChoice::Auto).unwrap();
+    let est = Timeline::from_log(&log, BaseChoice::Estimate).unwrap();
+    assert_eq!(est.base, BaseChoice::Estimate);
+    let (a, b) = (truth.frame(at(PUSH_AT)), est.frame(at(PUSH_AT)));
+    // The pose drawn is the controller's estimate of that tick (ticks are 1 ms; a tick's
+    // neighbour is within a millimetre), not the ground truth.
+    let statuses = log.json(artemis_log::encode::topic::<artemis_msgs::ControllerStatus>());
+    let logged = statuses
+        .iter()
+        .filter(|(_, v)| v["tick"].as_u64().is_some_and(|k| k <= PUSH_AT))
+        .max_by_key(|(_, v)| v["tick"].as_u64())
+        .map(|(_, v)| [0, 1, 2].map(|i| v["base_position"][i].as_f64().unwrap()))
+        .unwrap();
+    for i in 0..3 {
+        assert!(
+            (b.base_position[i] - logged[i]).abs() < 1e-3,
+            "{b:?} vs {logged:?}"
+        );
+    }
+    assert_ne!(a.base_position, b.base_position, "not the ground truth");
+    assert_eq!(a.q, b.q, "the same joint angles");
+    let o = RenderOptions {
+        base: BaseChoice::Estimate,
+        ..options(Camera::Follow)
+    };
+    let mut r = Renderer::from_timeline(est, &o).unwrap();
+    assert_eq!(r.frame(at(PUSH_AT)).unwrap().len(), 320 * 240 * 3);
+}
+
 /// Robot pixels are grey; the floor is blue and the sky black.
 fn robot_pixel(p: &[u8]) -> bool {
     let (lo, hi) = (*p.iter().min().unwrap(), *p.iter().max().unwrap());
