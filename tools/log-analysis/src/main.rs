@@ -133,6 +133,7 @@ fn size(v: &str) -> Result<(usize, usize), String> {
 }
 
 fn render(a: RenderArgs) -> Result<(), String> {
+    render::stop_on_signals();
     let log = artemis_log::read::read_file(&a.input).map_err(|e| e.to_string())?;
     if let Some(t) = &log.truncated {
         eprintln!(

@@ -164,6 +164,37 @@ pub fn sheet_grid(n: usize) -> (usize, usize) {
     (n.div_ceil(cols), cols)
 }
 
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_stop(_signal: nix::libc::c_int) {
+    // Async-signal-safe: one atomic store.
+    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Makes SIGINT and SIGTERM end a render between frames with an error, so that its temporary
+/// file is removed (killed by the default action, it would stay behind).
+pub fn stop_on_signals() {
+    use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction};
+    let action = SigAction::new(
+        SigHandler::Handler(on_stop),
+        SaFlags::SA_RESTART,
+        SigSet::empty(),
+    );
+    for s in [Signal::SIGINT, Signal::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic.
+        let _ = unsafe { sigaction(s, &action) };
+    }
+}
+
+fn check_stop() -> Result<(), RenderError> {
+    if STOP.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(RenderError::Output(
+            "interrupted by a signal; nothing written".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// Height of the caption strip under each contact-sheet tile, px.
 pub const CAPTION: usize = 28;
 
@@ -330,6 +361,7 @@ pub fn render_video(log: &LogFile, o: &RenderOptions, out: &Path) -> Result<Summ
     let t0 = std::time::Instant::now();
     let mut video = encode::Video::start(kind, out, o.width, o.height, o.fps)?;
     for &t in &times {
+        check_stop()?;
         video.push(r.frame(t)?)?;
     }
     video.finish()?;
@@ -366,6 +398,7 @@ pub fn render_sheet(
     let t0 = std::time::Instant::now();
     let mut sheet = vec![255u8; sw * sh * 3];
     for (k, &t) in times.iter().enumerate() {
+        check_stop()?;
         let img = r.frame(t)?;
         let (x0, y0) = ((k % cols) * w, (k / cols) * (h + CAPTION));
         for y in 0..h {
@@ -388,6 +421,7 @@ pub fn render_sheet(
         }
         area.present().map_err(plot_err)?;
     }
+    check_stop()?;
     encode::write_png(out, &sheet, sw, sh)?;
     Ok(Summary {
         frames: times.len(),

@@ -429,6 +429,49 @@ fn bad_input_gets_a_clear_error_and_leaves_no_file() {
     assert_eq!(files_in(dir.path()), ["empty.mcap", "joints-only.mcap"]);
 }
 
+#[test]
+fn a_render_stopped_by_sigterm_leaves_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("long.mp4");
+    let mut child = Command::new(EXE)
+        .args([
+            "render",
+            log().to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once its temporary file exists it is encoding (the whole log at 30 fps takes far longer).
+    let t0 = std::time::Instant::now();
+    while files_in(dir.path()).is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no temporary file appeared"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "exited before encoding"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        Signal::SIGTERM,
+    )
+    .unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(
+        files_in(dir.path()).is_empty(),
+        "{:?}",
+        files_in(dir.path())
+    );
+}
+
 /// A log written with the logger's own writer: joint states only, or nothing at all.
 fn synthetic(path: &Path, joints: bool) {
     let mut w = artemis_log::LogWriter::create(
