@@ -76,10 +76,12 @@ fn point(v: &Value) -> Option<[f64; 3]> {
     arr::<3>(v).filter(|p| *p != [0.0; 3])
 }
 
-fn by_key(log: &LogFile, topic: &str, key: &str) -> HashMap<u64, Value> {
-    log.json(topic)
-        .into_iter()
-        .filter_map(|(_, v)| v[key].as_u64().map(|s| (s, v)))
+/// `f` of every message on `topic` with a `key`, by that key. Messages are parsed one at a
+/// time into what `f` keeps, so a long log never holds all its JSON at once.
+fn by_key<T>(log: &LogFile, topic: &str, key: &str, f: impl Fn(&Value) -> T) -> HashMap<u64, T> {
+    log.topic(topic)
+        .filter_map(|m| serde_json::from_slice::<Value>(&m.data).ok())
+        .filter_map(|v| v[key].as_u64().map(|k| (k, f(&v))))
         .collect()
 }
 
@@ -89,33 +91,78 @@ fn pose(v: &Value) -> Option<[f64; 7]> {
     (n > 0.5).then(|| [p[0], p[1], p[2], q[0] / n, q[1] / n, q[2] / n, q[3] / n])
 }
 
+/// What a frame takes from a controller status.
+struct Status {
+    pose: Option<[f64; 7]>,
+    behaviour: Option<(FsmState, u8)>,
+    footstep: Option<[f64; 3]>,
+    com_target: Option<[f64; 3]>,
+}
+
+fn status(c: &Value) -> Status {
+    Status {
+        pose: pose(c),
+        behaviour: c["state"]
+            .as_u64()
+            .and_then(|s| FsmState::try_from(s as u8).ok())
+            .map(|s| (s, c["walk_phase"].as_u64().unwrap_or(0) as u8)),
+        footstep: point(&c["footstep"]),
+        com_target: point(&c["com_target"]),
+    }
+}
+
+/// A joint state: log time, seq, robot time, q, toe and heel forces.
+type Row = (u64, u64, f64, [f64; N_JOINTS], [f64; 2], [f64; 2]);
+
 impl Timeline {
     /// Lines the log up per joint-state tick. `base` picks the pose source; `Auto` is the
     /// ground truth when the log has it (a sim log), else the estimate (a hardware log).
     pub fn from_log(log: &LogFile, base: BaseChoice) -> Result<Timeline, RenderError> {
         let js_topic = topic::<JointState>();
-        let js = log.json(js_topic);
-        if js.is_empty() {
+        let mut rows: Vec<Row> = log
+            .topic(js_topic)
+            .filter_map(|m| {
+                let v: Value = serde_json::from_slice(&m.data).ok()?;
+                Some((
+                    m.log_time,
+                    v["seq"].as_u64()?,
+                    v["robot_time_ns"].as_u64()? as f64 * 1e-9,
+                    arr::<N_JOINTS>(&v["q"])?,
+                    arr(&v["toe_force"]).unwrap_or([0.0; 2]),
+                    arr(&v["heel_force"]).unwrap_or([0.0; 2]),
+                ))
+            })
+            .collect();
+        if rows.is_empty() {
             return Err(RenderError::Missing(format!(
-                "no joint states (no messages on {js_topic})"
+                "no joint states (no messages on {js_topic} with a seq, robot time and finite q)"
             )));
         }
-        let gt = by_key(log, topic::<SimGroundTruth>(), "seq");
-        let cs = by_key(log, topic::<ControllerStatus>(), "tick");
-        let ss = by_key(log, topic::<SafetyStatus>(), "tick");
+        let gt = by_key(log, topic::<SimGroundTruth>(), "seq", pose);
+        let cs = by_key(log, topic::<ControllerStatus>(), "tick", status);
+        let ss = by_key(log, topic::<SafetyStatus>(), "tick", |s| {
+            s["state"]
+                .as_u64()
+                .and_then(|x| SafetyState::try_from(x as u8).ok())
+                .map(|x| (x, s["reason"].as_str().unwrap_or("").to_owned()))
+        });
         let base = match base {
             BaseChoice::Auto if !gt.is_empty() => BaseChoice::Truth,
             BaseChoice::Auto => BaseChoice::Estimate,
             b => b,
         };
-        let (source, source_topic) = match base {
-            BaseChoice::Truth => (&gt, topic::<SimGroundTruth>()),
-            _ => (&cs, topic::<ControllerStatus>()),
+        let source_pose = |seq: u64| match base {
+            BaseChoice::Truth => gt.get(&seq).copied().flatten(),
+            _ => cs.get(&seq).and_then(|c| c.pose),
         };
-        if source.values().all(|v| pose(v).is_none()) {
-            let what = match base {
-                BaseChoice::Truth => "ground-truth base pose",
-                _ => "estimated base pose",
+        let any_pose = match base {
+            BaseChoice::Truth => gt.values().any(|p| p.is_some()),
+            _ => cs.values().any(|c| c.pose.is_some()),
+        };
+        if !any_pose {
+            let (what, source_topic) = match base {
+                BaseChoice::Truth => ("ground-truth base pose", topic::<SimGroundTruth>()),
+                _ => ("estimated base pose", topic::<ControllerStatus>()),
             };
             return Err(RenderError::Missing(format!(
                 "no {what} (no valid messages on {source_topic}){}",
@@ -126,39 +173,27 @@ impl Timeline {
                 }
             )));
         }
-        let mut rows: Vec<(u64, &Value)> = js.iter().map(|(t, v)| (*t, v)).collect();
-        rows.sort_by_key(|(_, v)| v["seq"].as_u64().unwrap_or(0));
+        rows.sort_by_key(|r| r.1);
         let mut ticks = Vec::with_capacity(rows.len());
         let (mut last_base, mut behaviour, mut safety) = (None, None, None);
         let mut robot_clock: Vec<(u64, f64)> = Vec::with_capacity(rows.len());
-        for (log_time, v) in rows {
-            let seq = v["seq"].as_u64().unwrap_or(0);
-            let (Some(t), Some(q)) = (v["robot_time_ns"].as_u64(), arr::<N_JOINTS>(&v["q"])) else {
-                continue;
-            };
-            let t = t as f64 * 1e-9;
+        for &(log_time, seq, t, q, toe, heel) in &rows {
             robot_clock.push((log_time, t));
-            if let Some(b) = source.get(&seq).and_then(pose) {
+            if let Some(b) = source_pose(seq) {
                 last_base = Some(b);
             }
             let c = cs.get(&seq);
             if let Some(c) = c {
-                behaviour = c["state"]
-                    .as_u64()
-                    .and_then(|s| FsmState::try_from(s as u8).ok())
-                    .map(|s| (s, c["walk_phase"].as_u64().unwrap_or(0) as u8));
+                behaviour = c.behaviour;
             }
             if let Some(s) = ss.get(&seq) {
-                safety = s["state"]
-                    .as_u64()
-                    .and_then(|x| SafetyState::try_from(x as u8).ok())
-                    .map(|x| (x, s["reason"].as_str().unwrap_or("").to_owned()));
+                safety = s.clone();
             }
             // Until the first base pose there is nothing to place the model at.
             let Some(b) = last_base else { continue };
             // The controller's targets are in the estimator's world; against ground truth
             // they move by the base position error (as in the analysis).
-            let shift = match (base, c.and_then(pose)) {
+            let shift = match (base, c.and_then(|c| c.pose)) {
                 (BaseChoice::Truth, Some(e)) => [b[0] - e[0], b[1] - e[1], b[2] - e[2]],
                 _ => [0.0; 3],
             };
@@ -166,11 +201,11 @@ impl Timeline {
             ticks.push(Tick {
                 t,
                 q,
-                toe: arr(&v["toe_force"]).unwrap_or([0.0; 2]),
-                heel: arr(&v["heel_force"]).unwrap_or([0.0; 2]),
+                toe,
+                heel,
                 base: b,
-                footstep: c.and_then(|c| point(&c["footstep"])).map(moved),
-                com_target: c.and_then(|c| point(&c["com_target"])).map(moved),
+                footstep: c.and_then(|c| c.footstep).map(moved),
+                com_target: c.and_then(|c| c.com_target).map(moved),
                 behaviour,
                 safety: safety.clone(),
             });
