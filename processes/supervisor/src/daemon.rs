@@ -370,6 +370,8 @@ impl Daemon {
         let lockstep = self.opts.lockstep;
         let profile_env = self.opts.profile.env.clone();
         let workdir = self.opts.profile.workdir.clone();
+        // Children that talk back to this daemon (artemis-bridge --allow-commands) find its socket.
+        let run_dir = std::path::absolute(&self.opts.run_dir).unwrap_or_else(|_| self.opts.run_dir.clone());
         let p = &mut self.procs[i];
         let argv = p.spec.argv(lockstep, self.opts.scene.as_deref());
         let mut log = OpenOptions::new()
@@ -395,6 +397,7 @@ impl Daemon {
             .envs(&profile_env)
             .envs(&p.spec.env)
             .env("ARTEMIS_PROCESS_NAME", &p.spec.name)
+            .env("ARTEMIS_RUN_DIR", &run_dir)
             .process_group(0);
         if let Some(w) = &workdir {
             cmd.current_dir(w);
