@@ -185,7 +185,13 @@ pub struct Outcome {
 impl Outcome {
     /// The report as JSON (the report topic's payload).
     pub fn to_json(&self) -> String {
-        let command = self.response.as_ref().and_then(|r| r.command.as_ref());
+        // An empty object, not null, without an answer: one type per field for Foxglove.
+        let command = self
+            .response
+            .as_ref()
+            .and_then(|r| r.command.as_ref())
+            .and_then(|c| serde_json::to_value(c).ok())
+            .unwrap_or_else(|| serde_json::json!({}));
         serde_json::json!({
             "request": self.request,
             "ok": self.ok,
@@ -346,6 +352,7 @@ mod tests {
         assert!(o.message.contains("no supervisor is running"), "{}", o.message);
         let v: serde_json::Value = serde_json::from_str(&o.to_json()).unwrap();
         assert_eq!(v["ok"], false);
+        assert!(v["command"].is_object());
         assert!(v["request"].as_str().unwrap().contains("rearm"));
     }
 }

@@ -101,7 +101,7 @@ fn clients_get_their_own_rates_the_description_and_may_publish_set_points() {
     full.subscribe(1, "/artemis/joint_state");
     full.subscribe(2, "/robot_description");
     slow.subscribe(1, "/artemis/joint_state");
-    let _ = full.drain(Duration::from_millis(300));
+    let mut f = full.drain(Duration::from_millis(300));
     let _ = slow.drain(Duration::from_millis(300));
     assert_eq!(live.client_count(), 2);
 
@@ -116,7 +116,7 @@ fn clients_get_their_own_rates_the_description_and_may_publish_set_points() {
         s.header.stamp_ns = js.header.stamp_ns;
         live.publish(&s);
     }
-    let f = full.drain(Duration::from_millis(1000));
+    f.extend(full.drain(Duration::from_millis(1000)));
     let s = slow.drain(Duration::from_millis(500));
     let seqs = |v: &[(String, Value)]| -> Vec<u64> {
         v.iter()
