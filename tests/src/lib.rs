@@ -4,6 +4,8 @@
 //! taken from the target folder the test itself was built into (`cargo build --bins` first;
 //! `tools/test.sh` does). Processes run from the repository root so `config/` paths resolve.
 
+pub mod foxglove_client;
+
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
