@@ -187,7 +187,11 @@ impl Client {
                 assert_eq!(b[0], 1, "message data opcode");
                 let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
                 let log_time = u64::from_le_bytes(b[5..13].try_into().unwrap());
-                let topic = self.subs.get(&sub).expect("frame of a known subscription").clone();
+                let topic = self
+                    .subs
+                    .get(&sub)
+                    .expect("frame of a known subscription")
+                    .clone();
                 let msg = serde_json::from_slice(&b[13..]).expect("payload is JSON");
                 Some(Frame {
                     topic,

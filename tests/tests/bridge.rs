@@ -42,11 +42,13 @@ impl Up {
         std::fs::create_dir_all(&dir).unwrap();
         let cfg = BusConfig::unique_for_test(tag);
         // config/launch/sim-live.toml with this build's binaries, on any free port.
-        let text = std::fs::read_to_string(repo_root().join("config/launch/sim-live.toml")).unwrap();
+        let text =
+            std::fs::read_to_string(repo_root().join("config/launch/sim-live.toml")).unwrap();
         let bins = binary("artemis").parent().unwrap().display().to_string();
-        let text = text
-            .replace("target/release", &bins)
-            .replace(r#""--port", "8765""#, r#""--port", "0", "--backlog", "4096""#);
+        let text = text.replace("target/release", &bins).replace(
+            r#""--port", "8765""#,
+            r#""--port", "0", "--backlog", "4096""#,
+        );
         assert!(text.contains(r#""--port", "0""#));
         let profile = dir.join("sim-live-test.toml");
         std::fs::write(&profile, text).unwrap();
@@ -207,7 +209,9 @@ fn foxglove_clients_watch_and_drive_a_lockstep_process_set_through_the_bridge() 
         {"name": "bridge/max_hz/artemis/sim_ground_truth", "value": 100}
     ]));
     let mut b = Client::connect(port, &[JS]);
-    b.set_parameters(json!([{"name": "bridge/max_hz/artemis/joint_state", "type": "float64", "value": 50.0}]));
+    b.set_parameters(
+        json!([{"name": "bridge/max_hz/artemis/joint_state", "type": "float64", "value": 50.0}]),
+    );
     let _ = b.read_for(Duration::from_millis(300));
     assert_eq!(b.parameters["bridge/max_hz/artemis/joint_state"], 50.0);
     a.subscribe(&[JS, SAFETY, CTRL, GT, TF, DESC, REPORT]);
@@ -263,7 +267,10 @@ fn foxglove_clients_watch_and_drive_a_lockstep_process_set_through_the_bridge() 
         .map(|f| f.msg["robot_time_ns"].as_u64().unwrap())
         .collect();
     let sim_hz = rate(&robot_t);
-    assert!((sim_hz - 1000.0).abs() < 1.0, "joint state at {sim_hz} Hz of sim time");
+    assert!(
+        (sim_hz - 1000.0).abs() < 1.0,
+        "joint state at {sim_hz} Hz of sim time"
+    );
     let wall_js = rate(&stamps(&fa, JS));
 
     // /tf: at most its 50 Hz (by the joint states' stamps), the estimated base pose at the root.
@@ -283,13 +290,19 @@ fn foxglove_clients_watch_and_drive_a_lockstep_process_set_through_the_bridge() 
     let root = &tf.last().unwrap().msg["transforms"][0];
     assert_eq!(root["parent_frame_id"], "world");
     let z = root["translation"]["z"].as_f64().unwrap();
-    assert!((0.6..1.2).contains(&z), "root at z {z}: not the estimated base");
+    assert!(
+        (0.6..1.2).contains(&z),
+        "root at z {z}: not the estimated base"
+    );
     let n_frames = tf[0].msg["transforms"].as_array().unwrap().len();
     assert!(n_frames > 20, "{n_frames} transforms");
 
     // B: decimated to 50 Hz on its own request while A got every sample.
     let b_hz = rate(&stamps(&fb, JS));
-    assert!(b_hz <= 52.0 && b_hz > 0.5 * 50.0f64.min(wall_js), "B at {b_hz} Hz");
+    assert!(
+        b_hz <= 52.0 && b_hz > 0.5 * 50.0f64.min(wall_js),
+        "B at {b_hz} Hz"
+    );
 
     // The client that never read did not hold the process set back: the sim kept stepping in
     // lockstep with the controller's and safety's answers. A miss is a lockstep wait that timed
@@ -359,14 +372,20 @@ fn foxglove_clients_watch_and_drive_a_lockstep_process_set_through_the_bridge() 
     a.publish(8, &json!({"mode": "stand"}));
     let _ = a.read_for(Duration::from_millis(500));
     assert!(
-        a.statuses.iter().any(|(_, m)| m.contains("needs \"confirm\"")),
+        a.statuses
+            .iter()
+            .any(|(_, m)| m.contains("needs \"confirm\"")),
         "{:?}",
         a.statuses
     );
     // A bad key is refused, naming it.
     a.publish(7, &json!({"vX": 0.1}));
     let _ = a.read_for(Duration::from_millis(500));
-    assert!(a.statuses.iter().any(|(_, m)| m.contains("\"vX\"")), "{:?}", a.statuses);
+    assert!(
+        a.statuses.iter().any(|(_, m)| m.contains("\"vX\"")),
+        "{:?}",
+        a.statuses
+    );
 
     // A second bridge without --allow-commands on the same set: publishing is refused.
     let dir = up.dir.join("bridge2");
@@ -466,15 +485,17 @@ fn bus_timing(prefix: &str, d: Duration) -> String {
     )
 }
 
-/// Reading clients for `d`: each subscribes to every service and /tf at full rate; returns the
+/// What the shipped layout shows (the 3D panel, plots, state transitions, raw safety).
+const VIEWER_TOPICS: [&str; 5] = [JS, SAFETY, CTRL, GT, TF];
+
+/// Reading clients for `d`, each subscribed to [`VIEWER_TOPICS`] at full rate; returns their
 /// joint-state latencies (bus stamp to frame read), ns.
-fn readers(port: u16, n: usize, d: Duration) -> Vec<u64> {
-    let topics = [JS, "/artemis/imu", "/artemis/joint_command", SAFETY, CTRL, GT, TF];
-    let hs: Vec<_> = (0..n)
+fn readers(port: u16, n: usize, d: Duration) -> Vec<std::thread::JoinHandle<Vec<u64>>> {
+    (0..n)
         .map(|_| {
             std::thread::spawn(move || {
-                let mut c = Client::connect(port, &topics);
-                c.subscribe(&topics);
+                let mut c = Client::connect(port, &VIEWER_TOPICS);
+                c.subscribe(&VIEWER_TOPICS);
                 let _ = c.read_for(Duration::from_millis(500));
                 c.read_for(d)
                     .iter()
@@ -483,13 +504,24 @@ fn readers(port: u16, n: usize, d: Duration) -> Vec<u64> {
                     .collect::<Vec<u64>>()
             })
         })
-        .collect();
-    hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        .collect()
+}
+
+fn safety_line(up: &Up) -> String {
+    let s = up.status().unwrap().safety.unwrap();
+    match s.last_trip {
+        Some(t) => format!(
+            "safety {} (last trip {} at tick {}: {})",
+            s.state, t.check, t.tick, t.reason
+        ),
+        None => format!("safety {}", s.state),
+    }
 }
 
 /// The figures of docs/BENCHMARKS.md "Foxglove bridge": real time (not lockstep), the bridge's
 /// CPU share and latency with 1 and 3 reading clients, and the sim's and controller's timing
-/// without a client and with one that never reads. Prints; asserts nothing about timing.
+/// (seen on the bus, not through the bridge) without a client, with readers and with a client
+/// that never reads. Prints; asserts nothing about timing.
 /// `cargo test --release -p artemis-integration --test bridge -- --ignored --nocapture`
 #[test]
 #[ignore = "benchmark: prints figures, run by hand"]
@@ -508,33 +540,37 @@ fn bridge_benchmark() {
         .unwrap();
     let port = up.bridge_port();
     let w = Duration::from_secs(20);
-    let cpu = |f: &dyn Fn()| {
+    let cpu = |f: &dyn Fn() -> String| {
         let (c0, t0) = (cpu_s(pid), Instant::now());
-        f();
-        100.0 * (cpu_s(pid) - c0) / t0.elapsed().as_secs_f64()
+        let out = f();
+        let c = 100.0 * (cpu_s(pid) - c0) / t0.elapsed().as_secs_f64();
+        format!("bridge CPU {c:.1} %; {out}")
     };
-    println!("no client: bridge CPU {:.1} %", cpu(&|| std::thread::sleep(w)));
-    println!("no client: {}", bus_timing(&up.prefix, w));
+    println!("no client: {}", cpu(&|| bus_timing(&up.prefix, w)));
+    println!("{}", safety_line(&up));
     for n in [1, 3] {
         let lat = std::sync::Mutex::new(Vec::new());
-        let c = cpu(&|| *lat.lock().unwrap() = readers(port, n, w));
+        let line = cpu(&|| {
+            let hs = readers(port, n, w);
+            let t = bus_timing(&up.prefix, w);
+            *lat.lock().unwrap() = hs.into_iter().flat_map(|h| h.join().unwrap()).collect();
+            t
+        });
         let mut l = lat.into_inner().unwrap();
         println!(
-            "{n} client(s): bridge CPU {c:.1} %, joint state bus stamp → frame read p50 {:.2} ms p99 {:.2} ms max {:.2} ms ({} frames)",
+            "{n} reading client(s): {line}; joint state bus stamp → frame read p50 {:.2} ms p99 {:.2} ms max {:.2} ms ({} frames)",
             percentile(&mut l, 0.5) as f64 * 1e-6,
             percentile(&mut l, 0.99) as f64 * 1e-6,
             percentile(&mut l, 1.0) as f64 * 1e-6,
             l.len()
         );
+        println!("{}", safety_line(&up));
     }
-    // A client that subscribes to everything and never reads.
-    let topics = [JS, "/artemis/imu", "/artemis/joint_command", SAFETY, CTRL, GT, TF];
-    let mut slow = Client::connect(port, &topics);
-    slow.subscribe(&topics);
+    // A client that subscribes to what the layout shows and never reads.
+    let mut slow = Client::connect(port, &VIEWER_TOPICS);
+    slow.subscribe(&VIEWER_TOPICS);
     std::thread::sleep(Duration::from_secs(3));
-    let c = cpu(&|| println!("stalled client: {}", bus_timing(&up.prefix, w)));
-    println!("stalled client: bridge CPU {c:.1} %");
+    println!("stalled client: {}", cpu(&|| bus_timing(&up.prefix, w)));
     drop(slow);
-    let s = up.status().unwrap();
-    println!("safety {}", s.safety.unwrap().state);
+    println!("{}", safety_line(&up));
 }

@@ -371,7 +371,8 @@ impl Daemon {
         let profile_env = self.opts.profile.env.clone();
         let workdir = self.opts.profile.workdir.clone();
         // Children that talk back to this daemon (artemis-bridge --allow-commands) find its socket.
-        let run_dir = std::path::absolute(&self.opts.run_dir).unwrap_or_else(|_| self.opts.run_dir.clone());
+        let run_dir =
+            std::path::absolute(&self.opts.run_dir).unwrap_or_else(|_| self.opts.run_dir.clone());
         let p = &mut self.procs[i];
         let argv = p.spec.argv(lockstep, self.opts.scene.as_deref());
         let mut log = OpenOptions::new()

@@ -8,9 +8,9 @@
 //! `artemis command`, and `artemis status` shows it. A re-arm goes as `artemis rearm` does, and
 //! only with `"confirm": "rearm"` in the message.
 
+use artemis_msgs::SetpointField;
 use artemis_operator::protocol::{Request, Response, Setpoint};
 use artemis_operator::setpoint::{get, put, validate};
-use artemis_msgs::SetpointField;
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
@@ -51,8 +51,8 @@ pub const REARM_CONFIRMATION: &str = "rearm";
 /// finite, a mode one of `artemis command --mode`'s; anything else is refused with a reason
 /// naming the topic and the key.
 pub fn parse(topic: &str, payload: &[u8]) -> Result<ClientRequest, String> {
-    let v: serde_json::Value = serde_json::from_slice(payload)
-        .map_err(|e| format!("{topic}: not JSON ({e})"))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(payload).map_err(|e| format!("{topic}: not JSON ({e})"))?;
     let obj = v
         .as_object()
         .ok_or_else(|| format!("{topic}: expected a JSON object"))?;
@@ -251,7 +251,10 @@ mod tests {
             panic!("{r:?}")
         };
         assert_eq!(s.mode.as_deref(), Some("walk"));
-        assert_eq!((s.vx, s.yaw_rate, s.com_height), (Some(0.3), Some(0.2), Some(0.8)));
+        assert_eq!(
+            (s.vx, s.yaw_rate, s.com_height),
+            (Some(0.3), Some(0.2), Some(0.8))
+        );
         assert_eq!((s.vy, s.pitch), (None, None));
         assert_eq!(
             r.to_request(),
@@ -331,11 +334,12 @@ mod tests {
             })
             .unwrap();
         }
-        assert!(q
-            .push(ClientRequest::Rearm {
+        assert!(
+            q.push(ClientRequest::Rearm {
                 mode: "none".into()
             })
-            .is_err());
+            .is_err()
+        );
     }
 
     #[test]
@@ -349,7 +353,11 @@ mod tests {
             Duration::from_millis(200),
         );
         assert!(!o.ok);
-        assert!(o.message.contains("no supervisor is running"), "{}", o.message);
+        assert!(
+            o.message.contains("no supervisor is running"),
+            "{}",
+            o.message
+        );
         let v: serde_json::Value = serde_json::from_str(&o.to_json()).unwrap();
         assert_eq!(v["ok"], false);
         assert!(v["command"].is_object());

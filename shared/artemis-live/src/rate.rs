@@ -65,7 +65,9 @@ mod tests {
     use super::*;
 
     fn count(g: &mut RateGate, step_ns: u64, n: u64) -> u64 {
-        (0..n).filter(|k| g.pass(1_000_000_000 + k * step_ns)).count() as u64
+        (0..n)
+            .filter(|k| g.pass(1_000_000_000 + k * step_ns))
+            .count() as u64
     }
 
     #[test]

@@ -107,7 +107,10 @@ impl Shared {
 
     fn params_of(&self, id: ClientId, names: &[String]) -> Vec<Parameter> {
         let clients = self.lock();
-        let hz = clients.get(&id).map(|c| c.max_hz).unwrap_or([0.0; N_CHANNELS]);
+        let hz = clients
+            .get(&id)
+            .map(|c| c.max_hz)
+            .unwrap_or([0.0; N_CHANNELS]);
         drop(clients);
         let mut out: Vec<Parameter> = (0..N_CHANNELS)
             .map(|i| Parameter::float64(max_hz_param(i), hz[i]))
@@ -129,10 +132,9 @@ impl ServerListener for Listener {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
         if channel.topic() == ROBOT_DESCRIPTION_TOPIC {
             // Latched: every new subscriber gets the description at once.
-            if let (Some(ch), Some(urdf)) = (
-                &self.0.robot_description_channel,
-                &self.0.robot_description,
-            ) {
+            if let (Some(ch), Some(urdf)) =
+                (&self.0.robot_description_channel, &self.0.robot_description)
+            {
                 let msg = serde_json::json!({ "data": urdf }).to_string();
                 ch.log_to_sink(msg.as_bytes(), client.sink_id());
             }
@@ -369,7 +371,9 @@ impl LiveServer {
             clients: Mutex::new(HashMap::new()),
             robot_description: opts.robot_description.clone(),
             robot_description_channel,
-            commands: opts.allow_commands.then(|| Arc::new(CommandQueue::default())),
+            commands: opts
+                .allow_commands
+                .then(|| Arc::new(CommandQueue::default())),
             refused: AtomicU64::new(0),
         });
         let mut caps = vec![Capability::Parameters];

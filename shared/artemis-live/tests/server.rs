@@ -21,8 +21,11 @@ struct C {
 impl C {
     fn connect(port: u16) -> C {
         let s = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
-        let mut r = format!("ws://127.0.0.1:{port}/").into_client_request().unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let mut r = format!("ws://127.0.0.1:{port}/")
+            .into_client_request()
+            .unwrap();
         r.headers_mut()
             .insert("sec-websocket-protocol", "foxglove.sdk.v1".parse().unwrap());
         let (ws, _) = tungstenite::client(r, s).unwrap();
@@ -65,7 +68,10 @@ impl C {
             }
             Ok(Message::Binary(b)) => {
                 let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
-                Some((self.subs[&sub].clone(), serde_json::from_slice(&b[13..]).unwrap()))
+                Some((
+                    self.subs[&sub].clone(),
+                    serde_json::from_slice(&b[13..]).unwrap(),
+                ))
             }
             Ok(_) => None,
             Err(tungstenite::Error::Io(_)) => None,
@@ -129,11 +135,18 @@ fn clients_get_their_own_rates_the_description_and_may_publish_set_points() {
     assert_eq!(ss.len(), 100, "{ss:?}");
     assert!(ss.windows(2).all(|w| w[1] - w[0] == 10), "{ss:?}");
     // The message is the logger's encoding.
-    let m = &f.iter().find(|(t, _)| t == "/artemis/joint_state").unwrap().1;
+    let m = &f
+        .iter()
+        .find(|(t, _)| t == "/artemis/joint_state")
+        .unwrap()
+        .1;
     assert_eq!(m["q"][3], 0.0);
     assert_eq!(m["q"].as_array().unwrap().len(), artemis_msgs::N_JOINTS);
     // Latched description, sent once on subscribe.
-    let d: Vec<_> = f.iter().filter(|(t, _)| t == "/robot_description").collect();
+    let d: Vec<_> = f
+        .iter()
+        .filter(|(t, _)| t == "/robot_description")
+        .collect();
     assert_eq!(d.len(), 1);
     assert_eq!(d[0].1["data"], "<robot name=\"t\"/>");
     // Safety statuses had no subscriber: never encoded.
@@ -154,7 +167,9 @@ fn clients_get_their_own_rates_the_description_and_may_publish_set_points() {
         c.ws.send(Message::binary(b)).unwrap();
     };
     publish(&mut full, json!({"mode": "walk", "vx": 0.3}));
-    let r = q.pop(Duration::from_secs(5)).expect("the set-point reached the queue");
+    let r = q
+        .pop(Duration::from_secs(5))
+        .expect("the set-point reached the queue");
     let ClientRequest::Setpoint(sp) = r else {
         panic!("{r:?}")
     };
