@@ -221,7 +221,24 @@ pub fn write_all(r: &Report, dir: &Path) -> Result<Vec<PathBuf>, String> {
     let a = BitMapBackend::new(&p, (W, H)).into_drawing_area();
     a.fill(&WHITE).map_err(err)?;
     let (top, bottom) = a.split_vertically(H / 2);
-    lines(&top, t, "CoM height", "z [m]", &[Line("z", &r.com_z, blue)])?;
+    // Figure 4.18: the achieved CoM height against the whole-body controller's target (the
+    // planned ballistic flight and stance arc while stepping).
+    let target: Vec<f64> = r
+        .com_z
+        .iter()
+        .zip(&r.com_error_z)
+        .map(|(z, e)| z - e)
+        .collect();
+    lines(
+        &top,
+        t,
+        "CoM height",
+        "z [m]",
+        &[
+            Line("achieved", &r.com_z, blue),
+            Line("WBC target", &target, green),
+        ],
+    )?;
     lines(
         &bottom,
         t,
