@@ -421,22 +421,15 @@ impl Walk {
                         }
                     }
                     GaitEvent::Touchdown { foot, .. } => {
-                        // Hold the new stance points where they landed (no-slip). Out of a
-                        // flight the foot lands heel first: it is flattened onto the ground
-                        // under the lower point, not held pitched (its mean height read 2-3 cm
-                        // high and ratcheted the ground estimate up). Walking keeps the points
-                        // as they landed, as its figures in docs/LOCOMOTION.md were measured.
-                        let (a, b) = (st.points[2 * foot], st.points[2 * foot + 1]);
-                        self.stance_points[2 * foot] = a;
-                        self.stance_points[2 * foot + 1] = b;
-                        self.ground_z = if flight_gait {
-                            let z = a.z.min(b.z);
-                            self.stance_points[2 * foot].z = z;
-                            self.stance_points[2 * foot + 1].z = z;
-                            z
-                        } else {
-                            (a.z + b.z) / 2.0
-                        };
+                        // Hold the new stance points where they landed (no-slip), on the
+                        // ground under the lower one: a foot that lands pitched (heel or toe
+                        // first, as after a flight) is flattened onto it, not held pitched.
+                        let z = st.points[2 * foot].z.min(st.points[2 * foot + 1].z);
+                        for k in [2 * foot, 2 * foot + 1] {
+                            self.stance_points[k] = st.points[k];
+                            self.stance_points[k].z = z;
+                        }
+                        self.ground_z = z;
                         self.stride_feedback(st.com, time, cmd.velocity, flight_gait);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
