@@ -75,8 +75,6 @@ pub struct WalkReport {
     pub lift_off_percentage: f64,
     /// Swing time of the swings being started, s.
     pub swing_time: f64,
-    /// The stride-velocity correction of the gait in force, heading frame, m/s.
-    pub velocity_correction: [f64; 2],
 }
 
 /// Whether the capture point `c + ċ/ω` lies inside the support polygon of the four contact
@@ -378,11 +376,10 @@ impl Walk {
         let r = self.run.lift_off_rate * dt;
         self.lift_off += (lop_target - self.lift_off).clamp(-r, r);
         self.gait.set_lift_off_percentage(self.lift_off);
-        let walking_gait = self.gait.lift_off_percentage() >= 1.0 - 1e-9;
         // RUN's swing time from the run request on, and kept back in WALK until the gait
         // stops: going back to WALK's longer swings on the way out of RUN made the first
-        // walking strides irregular (in-process: a fall within 3 s of 4 of 4 RUN -> WALK
-        // switches, in place and at 0.5 m/s; none with the swing time kept).
+        // walking strides irregular (in-process: a fall within 3 s in 4 of 4 RUN -> WALK
+        // switches, in place and at 0.5 m/s).
         self.ran |= running;
         self.gait.set_swing_time(if self.ran {
             self.run.swing_time
@@ -393,7 +390,7 @@ impl Walk {
         // the gait has flights, not from the FSM's switch: back in WALK the stance arcs of the
         // slewing lift-off percentage still need the running CoM height gains (with the
         // Walking column there the CoM sank 9 cm and the knee bent to 1.6 rad).
-        let flight_gait = !walking_gait;
+        let flight_gait = self.gait.has_flights();
         if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
             let contact = est.contact.foot_contact;
             // A touchdown and the next lift-off may fall on one step.
@@ -413,7 +410,7 @@ impl Walk {
                         // lift-off percentage back to 1.
                         if self.slow_steps > c.settle_steps
                             && self.phase == WalkPhase::Stepping
-                            && walking_gait
+                            && !flight_gait
                         {
                             // From now on every step is a capture step, until one ends with
                             // the capture point inside the double support.
@@ -458,7 +455,6 @@ impl Walk {
         let mut swing_ref = [None, None];
         let mut footstep = None;
         let mut swing_solve_time = 0.0;
-        let lop = self.gait.lift_off_percentage();
         let flight_time = self.gait.flight_time();
         for f in 0..2 {
             if desired[f] {
@@ -486,7 +482,7 @@ impl Walk {
             }
             let stance_sole = (self.stance_points[2 * o] + self.stance_points[2 * o + 1]) / 2.0;
             // Running: the part of the swing left after the stance foot lifts off.
-            let flight_before_touchdown = if lop < 1.0 - 1e-9 {
+            let flight_before_touchdown = if flight_gait {
                 (timing.remaining_swing - self.gait.time_to_lift_off(o)).max(0.0)
             } else {
                 0.0
@@ -601,7 +597,6 @@ impl Walk {
             swing_solve_time,
             lift_off_percentage: self.gait.lift_off_percentage(),
             swing_time: self.gait.swing_time(),
-            velocity_correction: self.velocity_correction[usize::from(flight_gait)],
         };
         let sol = match result {
             Ok(s) => s,

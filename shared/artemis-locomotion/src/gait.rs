@@ -173,6 +173,11 @@ impl GaitScheduler {
         self.lift_off_percentage
     }
 
+    /// The gait has flight phases (`LOP < 1`, Eq. 3.6): running rather than walking.
+    pub fn has_flights(&self) -> bool {
+        self.lift_off_percentage < 1.0 - 1e-9
+    }
+
     /// Nominal stance time `(2·LOP − 1)·T`, s.
     pub fn stance_time(&self) -> f64 {
         ((2.0 * self.lift_off_percentage - 1.0) * self.config.swing_time).max(0.0)
@@ -243,10 +248,7 @@ impl GaitScheduler {
                 self.swinging[f] = false;
                 self.phase_start[f] = time;
                 let late = (on_time && s > 1.0 + 1e-9) || forced;
-                if early
-                    && self.config.lift_off_at_early_touchdown
-                    && self.lift_off_percentage >= 1.0 - 1e-9
-                {
+                if early && self.config.lift_off_at_early_touchdown && !self.has_flights() {
                     self.next_lift = self.next_lift.min(time);
                 }
                 return Some(GaitEvent::Touchdown {
@@ -259,7 +261,7 @@ impl GaitScheduler {
         // Lift-off of the next foot.
         let f = self.next_foot;
         let other = 1 - f;
-        let walking = self.lift_off_percentage >= 1.0 - 1e-9;
+        let walking = !self.has_flights();
         let ready = !self.stopping
             && !self.swinging[f]
             && time >= self.next_lift - 1e-9

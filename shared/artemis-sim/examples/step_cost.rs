@@ -2,8 +2,10 @@
 //! `models/artemis.xml`, with and without robot self-collision, standing under joint PD and
 //! collapsing under HALT_DAMPING (docs/BENCHMARKS.md).
 //!
-//! `cargo run --release -p artemis-sim --example step_cost [-- ROUNDS]`
+//! `cargo run --release -p artemis-sim --example step_cost [-- --rounds N]`
 use std::time::Instant;
+
+use clap::Parser;
 
 use artemis_msgs::{CommandMode, JointCommand, N_JOINTS};
 use artemis_sim::MujocoSim;
@@ -55,11 +57,16 @@ fn stats(mut v: Vec<u64>) -> (f64, f64, f64) {
     (p(0.5) / 1e3, mean / 1e3, p(0.99) / 1e3)
 }
 
+/// Sim step cost with and without self-collision.
+#[derive(Parser)]
+struct Args {
+    /// Rounds per scenario; the best round is reported (the machine is shared).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    rounds: u32,
+}
+
 fn main() {
-    let rounds: usize = std::env::args()
-        .nth(1)
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(3);
+    let rounds = Args::parse().rounds;
     println!("scenario (steps)            self-collision  median µs  mean µs  p99 µs");
     for (name, stand, steps) in [
         ("standing, joint PD", true, 5000),

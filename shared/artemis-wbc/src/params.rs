@@ -248,51 +248,29 @@ impl WbcParams {
     /// and body orientation, a softer swing foot in x-y, more swing-foot yaw weight and more
     /// force regularisation.
     pub fn running() -> WbcParams {
+        let w = WbcParams::walking();
         WbcParams {
             com: Task3 {
-                weight: [1.0, 1.0, 100.0],
                 kp: [0.0, 0.0, 300.0],
                 kd: [2.5, 2.5, 60.0],
+                ..w.com
             },
             body_orientation: Task3 {
-                weight: [20.0, 20.0, 40.0],
                 kp: [500.0, 500.0, 200.0],
                 kd: [40.0, 40.0, 40.0],
-            },
-            angular_momentum: Task3 {
-                weight: [10.0, 10.0, 10.0],
-                kp: [0.0; 3],
-                kd: [10.0, 10.0, 10.0],
-            },
-            stance_foot: Task3 {
-                weight: [1000.0; 3],
-                kp: [50.0; 3],
-                kd: [5.0; 3],
+                ..w.body_orientation
             },
             swing_foot_position: Task3 {
-                weight: [40.0; 3],
                 kp: [250.0, 250.0, 1500.0],
                 kd: [2.5, 2.5, 20.0],
+                ..w.swing_foot_position
             },
             swing_foot_orientation: Task3 {
                 weight: [1.0, 1.0, 10.0],
-                kp: [0.0, 25.0, 150.0],
-                kd: [0.0, 5.0, 25.0],
-            },
-            arm_posture: Posture {
-                weight: [10.0; 4],
-                kp: [100.0; 4],
-                kd: [20.0; 4],
-            },
-            head_posture: Posture {
-                weight: [10.0; 2],
-                kp: [100.0; 2],
-                kd: [20.0; 2],
+                ..w.swing_foot_orientation
             },
             force_regularization: 0.005,
-            qddot_regularization: 0.0001,
-            friction: 0.7,
-            max_normal_force: 1500.0,
+            ..w
         }
     }
 }
