@@ -12,7 +12,7 @@ Reads every record of an `artemis-controller --export-qp` file, in order, and so
   termination every iteration. As the dissertation used it for walking, one OSQP solver is set
   up on the first QP and then only updated (values of P, A, q, l, u; the pattern is fixed), and
   it warm starts from the previous solution.
-* ProxQP (proxsuite, dense backend: 58 variables) with its default tolerance (eps_abs 1e-5,
+* ProxQP (proxsuite, dense backend: all n variables) with its default tolerance (eps_abs 1e-5,
   eps_rel 0), set up once and then updated, warm started from the previous result. The
   dissertation names ProxQP as its running solver without settings.
 * clarabel, the Rust one (`artemis-qp-bench --json`, run from here): the settings of `--wbc`

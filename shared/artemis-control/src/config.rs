@@ -80,6 +80,7 @@ struct BalanceFile {
 #[serde(deny_unknown_fields)]
 struct WbcFile {
     solver: artemis_wbc::SolverSettings,
+    joint_limits: artemis_wbc::JointLimits,
     balance: artemis_wbc::WbcParams,
     walk: artemis_wbc::WbcParams,
     run: artemis_wbc::WbcParams,
@@ -205,6 +206,8 @@ pub struct BalanceConfig {
     pub wbc: artemis_wbc::WbcParams,
     /// Solver settings.
     pub solver: artemis_wbc::SolverSettings,
+    /// The WBC's joint-limit rows (`[joint_limits]` in `wbc.toml`), every behaviour.
+    pub joint_limits: artemis_wbc::JointLimits,
 }
 
 #[derive(Debug, Deserialize)]
@@ -314,6 +317,13 @@ impl ControllerConfig {
                 message: "max_iter > 0, time_limit >= 0 and tolerance > 0 are required".into(),
             });
         }
+        w.joint_limits
+            .validate()
+            .map_err(|m| ConfigError::Invalid {
+                path: wp.clone(),
+                key: "joint_limits".into(),
+                message: m,
+            })?;
         w.walk.validate().map_err(|m| ConfigError::Invalid {
             path: wp.clone(),
             key: "walk".into(),
@@ -328,6 +338,7 @@ impl ControllerConfig {
         c.walk.wbc = w.walk;
         c.run.wbc = w.run;
         c.balance.solver = w.solver;
+        c.balance.joint_limits = w.joint_limits;
         if let Some(rel) = &c.estimation_file {
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
                 ConfigError::Invalid {
@@ -520,6 +531,7 @@ impl ControllerConfig {
                 kd: bkd,
                 wbc: artemis_wbc::WbcParams::balancing(),
                 solver: artemis_wbc::SolverSettings::default(),
+                joint_limits: artemis_wbc::JointLimits::default(),
             },
             walk: WalkConfig {
                 min_balance_time: w.min_balance_time,
@@ -618,6 +630,7 @@ mod tests {
         assert_eq!(c.run.wbc, table);
         assert_eq!((c.run.swing_time, c.run.lift_off_percentage), (0.4, 0.7));
         assert!(c.operator.com_height[0] < c.operator.com_height[1]);
+        assert_eq!(c.balance.joint_limits, artemis_wbc::JointLimits::default());
     }
 
     #[test]
@@ -660,6 +673,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("wbc.toml") && e.contains("friction"), "{e}");
+        std::fs::write(
+            dir.join("wbc.toml"),
+            wbc.replace("horizon = 0.05", "horizon = -0.05"),
+        )
+        .unwrap();
+        let e = ControllerConfig::from_file(dir.join("controller.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("wbc.toml") && e.contains("joint_limits.horizon"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(dir);
     }
 }

@@ -194,9 +194,11 @@ impl Planner {
             Some(c) => Some(artemis_estimation::StateEstimator::new(&model, c)?),
             None => None,
         };
-        let wbc = artemis_wbc::Wbc::new(&model, config.balance.wbc, config.balance.solver)?;
+        let mut wbc = artemis_wbc::Wbc::new(&model, config.balance.wbc, config.balance.solver)?;
+        wbc.set_joint_limits(config.balance.joint_limits)?;
         let balance = balance::Balance::new(&model, wbc, config.balance, config.stand_posture);
-        let wbc = artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver)?;
+        let mut wbc = artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver)?;
+        wbc.set_joint_limits(config.balance.joint_limits)?;
         let walk = walk::Walk::new(
             &model,
             wbc,

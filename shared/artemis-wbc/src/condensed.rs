@@ -1,21 +1,20 @@
 //! The condensed form of the whole-body QP: `q̈` eliminated through the floating-base dynamics.
 //!
-//! The full QP has `x = [q̈ (nv), y]` with `y = [f, τ]`, the dynamics as its `nv` equality rows
-//! `M q̈ + E y = b_eq` (`E = [−J_cᵀ, −Sᵀ]`, `b_eq = −h`), and inequality rows on `y` only. With
-//! `M` symmetric positive definite, `q̈ = c₀ + K y`, `c₀ = M⁻¹ b_eq`, `K = −M⁻¹ E`, so the QP in
-//! `y` alone is
+//! The full QP has `x = [q̈ (nv), y]` with `y = [f, τ, s]`, the dynamics as its `nv` equality
+//! rows `M q̈ + E y = b_eq` (`E = [−J_cᵀ, −Sᵀ, 0]`, `b_eq = −h`), and inequality rows
+//! `A_q q̈ + A_y y ≤ b_in`. With `M` symmetric positive definite, `q̈ = c₀ + K y`,
+//! `c₀ = M⁻¹ b_eq`, `K = −M⁻¹ E`, so the QP in `y` alone is
 //!
 //! ```text
-//! min ½ yᵀ P' y + q'ᵀ y   s.t.  A_in,y y ≤ b_in,
+//! min ½ yᵀ P' y + q'ᵀ y   s.t.  (A_y + A_q K) y ≤ b_in − A_q c₀,
 //! P' = Kᵀ P_qq K + Kᵀ P_qy + P_yq K + P_yy,   q' = Kᵀ (P_qq c₀ + c_q) + P_yq c₀ + c_y.
 //! ```
 //!
-//! It has 32 variables and 64 sparse inequality rows instead of 58 variables, 26 dense
-//! equality rows and 64 inequality rows, so each interior-point iteration factors a 96 × 96 KKT
-//! matrix with a dense 32 × 32 block instead of a 148 × 148 one whose `q̈`–dynamics part (52
-//! rows) fills in. The dynamics hold to rounding through the `M` solve (as they do in the full
-//! form once the interior point method takes a full step). The price is one 26 × 26 Cholesky
-//! factorisation and the products above per QP, outside the solver.
+//! It has 52 variables and no equality rows instead of 78 variables and 26 dense equality rows;
+//! the joint-limit rows (which bound `q̈`) become dense rows in `y`, the others stay sparse. The
+//! dynamics hold to rounding through the `M` solve (as they do in the full form once the
+//! interior point method takes a full step). The price is one 26 × 26 Cholesky factorisation
+//! and the products above per QP, outside the solver.
 //!
 //! Everything here works on dense row-major buffers preallocated in [`Condensed::new`]; a
 //! condensation allocates nothing.
@@ -26,9 +25,6 @@ pub enum CondenseError {
     /// `M` (the leading block of the equality rows) is not positive definite.
     #[error("the mass matrix block is not positive definite")]
     NotPositiveDefinite,
-    /// An inequality row involves `q̈`.
-    #[error("inequality row {0} involves q̈; only rows on the other variables condense")]
-    InequalityOnQdd(usize),
 }
 
 /// Workspace and result of one condensation.
@@ -196,14 +192,19 @@ impl Condensed {
                 self.q[i] += pu(r, nv + i) * self.c0[r];
             }
         }
-        // The inequality rows, on y only.
+        // The inequality rows: A_q q̈ + A_y y ≤ b becomes (A_y + A_q K) y ≤ b − A_q c₀.
         for i in 0..self.m_in {
             let row = &a[(nv + i) * n..(nv + i + 1) * n];
-            if row[..nv].iter().any(|x| *x != 0.0) {
-                return Err(CondenseError::InequalityOnQdd(nv + i));
+            let out = &mut self.a[i * ny..(i + 1) * ny];
+            out.copy_from_slice(&row[nv..]);
+            let mut bi = b[nv + i];
+            for (r, &x) in row[..nv].iter().enumerate() {
+                if x != 0.0 {
+                    axpy(out, x, &self.k[r * ny..(r + 1) * ny]);
+                    bi -= x * self.c0[r];
+                }
             }
-            self.a[i * ny..(i + 1) * ny].copy_from_slice(&row[nv..]);
-            self.b[i] = b[nv + i];
+            self.b[i] = bi;
         }
         Ok(())
     }

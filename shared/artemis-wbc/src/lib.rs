@@ -3,15 +3,17 @@
 //! The weighted whole-body controller of Section 3.2.6: the QP of Eq. 3.45 with the full
 //! dynamics and torque limits (the variant below Eq. 3.45), solved with clarabel.
 //!
-//! Decision variables `x = [q̈ (26), f (12), τ (20)]`: generalized accelerations, the forces of
-//! the four contact points (left toe, left heel, right toe, right heel; world axes), and the
-//! joint torques. Constraints:
+//! Decision variables `x = [q̈ (26), f (12), τ (20), s (20)]`: generalized accelerations, the
+//! forces of the four contact points (left toe, left heel, right toe, right heel; world axes),
+//! the joint torques and one joint-limit slack per joint. Constraints:
 //! - `M q̈ + h = Sᵀτ + J_cᵀ f` (26 equality rows; `M` carries the reflected inertia of
 //!   Table 4.5, see `artemis_model::crba`);
 //! - per point in contact a friction pyramid `|f_x|, |f_y| ≤ μ f_z` and `0 ≤ f_z ≤ f_max`;
 //!   a point out of contact has its `J_cᵀ` columns zeroed and loose bounds, so the force
 //!   regularisation puts its force at exactly zero and the pattern never changes;
-//! - `|τ| ≤ τ_max` (Appendix C).
+//! - `|τ| ≤ τ_max` (Appendix C);
+//! - joint position and velocity limits as acceleration bounds, softened by the slack
+//!   ([`JointLimits`]; not in Eq. 3.45, which leaves limits to the low-level firmware).
 //!
 //! Tasks (Eq. 3.46 desired accelerations, weights and gains of Tables 4.2–4.3, see
 //! [`params`]): CoM position, body orientation, centroidal angular momentum (desired zero),
@@ -36,7 +38,7 @@ use artemis_model::{
 };
 use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
 
-pub use params::{Posture, Task3, WbcParams};
+pub use params::{JointLimits, Posture, Task3, WbcParams};
 pub use qp::{FixedQp, QpError, SolveInfo, usable};
 
 /// Velocity dimension (6 + 20).
@@ -55,19 +57,32 @@ pub const ARM_JOINTS: core::ops::Range<usize> = 10..18;
 pub const HEAD_JOINTS: core::ops::Range<usize> = 18..20;
 
 const NF: usize = 3 * N_POINTS;
-const N: usize = NV + NF + N_JOINTS;
+const N: usize = NV + NF + 2 * N_JOINTS;
 const F0: usize = NV;
 const T0: usize = NV + NF;
+const S0: usize = T0 + N_JOINTS;
 const M_EQ: usize = NV;
 const R_PYR: usize = M_EQ;
 const R_FMIN: usize = R_PYR + 4 * N_POINTS;
 const R_FMAX: usize = R_FMIN + N_POINTS;
 const R_TMAX: usize = R_FMAX + N_POINTS;
 const R_TMIN: usize = R_TMAX + N_JOINTS;
-const M_ALL: usize = R_TMIN + N_JOINTS;
+const R_QMAX: usize = R_TMIN + N_JOINTS;
+const R_QMIN: usize = R_QMAX + N_JOINTS;
+const R_SPOS: usize = R_QMIN + N_JOINTS;
+const M_ALL: usize = R_SPOS + N_JOINTS;
+/// A joint acceleration bound that does not bind (rows that are off keep their place in the
+/// pattern). Far larger bounds (1e6) made clarabel fail without equilibration.
+const LOOSE: f64 = 1e4;
 
-/// The variable blocks of the QP, `(name, start, end)`: `q̈`, contact forces, joint torques.
-pub const BLOCKS: [(&str, usize, usize); 3] = [("qdd", 0, NV), ("f", F0, T0), ("tau", T0, N)];
+/// The variable blocks of the QP, `(name, start, end)`: `q̈`, contact forces, joint torques,
+/// joint-limit slacks.
+pub const BLOCKS: [(&str, usize, usize); 4] = [
+    ("qdd", 0, NV),
+    ("f", F0, T0),
+    ("tau", T0, S0),
+    ("slack", S0, N),
+];
 
 /// Solver settings of the WBC (Section 4.4 for OSQP; these are clarabel's). The fields after
 /// `equilibrate` are optional in `config/wbc.toml` and default to clarabel's own defaults.
@@ -206,6 +221,8 @@ pub struct WbcSolution {
     pub forces: [Vec3; N_POINTS],
     /// Joint torques, canonical order.
     pub tau: [f64; N_JOINTS],
+    /// The largest joint-limit slack, rad/s² (0 when every limit row holds exactly).
+    pub limit_slack: f64,
     /// Solver outcome.
     pub info: SolveInfo,
 }
@@ -257,6 +274,8 @@ pub struct Wbc {
     zeros: Vec<f64>,
     all: [usize; NV],
     tau_max: [f64; N_JOINTS],
+    q_limits: [(f64, f64); N_JOINTS],
+    joint_limits: JointLimits,
     state: WbcState,
     last_solve: Option<(SolveInfo, bool)>,
     /// The condensed form (`SolverSettings::condensed`): workspace and its QP.
@@ -335,7 +354,14 @@ impl Wbc {
             if r < R_TMIN {
                 return c == T0 + (r - R_TMAX);
             }
-            c == T0 + (r - R_TMIN)
+            if r < R_QMAX {
+                return c == T0 + (r - R_TMIN);
+            }
+            if r < R_SPOS {
+                let k = (r - R_QMAX) % N_JOINTS;
+                return c == 6 + k || c == S0 + k;
+            }
+            c == S0 + (r - R_SPOS)
         };
         let a_mask = &a_mask;
         let qp = FixedQp::new(
@@ -346,8 +372,8 @@ impl Wbc {
             a_mask,
             settings.clarabel(),
         );
-        // Condensed: the 32 force and torque variables, the 64 inequality rows (which never
-        // involve q̈), a dense P.
+        // Condensed: the 52 force, torque and slack variables, a dense P; the joint-limit rows
+        // on q̈ become dense rows on them (q̈ = c₀ + K y).
         let condensed = settings.condensed.then(|| {
             (
                 condensed::Condensed::new(NV, N - NV, M_ALL - M_EQ),
@@ -356,13 +382,17 @@ impl Wbc {
                     0,
                     M_ALL - M_EQ,
                     |_, _| true,
-                    |r, c| a_mask(M_EQ + r, NV + c),
+                    |r, c| (R_QMAX..R_SPOS).contains(&(M_EQ + r)) || a_mask(M_EQ + r, NV + c),
                     settings.clarabel(),
                 ),
             )
         });
         let mut tau_max = [0.0; N_JOINTS];
         tau_max.copy_from_slice(&model.effort_limits[..N_JOINTS]);
+        let mut q_limits = [(0.0, 0.0); N_JOINTS];
+        for (k, l) in q_limits.iter_mut().enumerate() {
+            *l = (model.lower_limits[k], model.upper_limits[k]);
+        }
         let mut all = [0; NV];
         for (i, a) in all.iter_mut().enumerate() {
             *a = i;
@@ -384,6 +414,8 @@ impl Wbc {
             zeros: vec![0.0; NV],
             all,
             tau_max,
+            q_limits,
+            joint_limits: JointLimits::default(),
             state: WbcState::default(),
             last_solve: None,
             condensed,
@@ -399,6 +431,13 @@ impl Wbc {
     pub fn set_params(&mut self, params: WbcParams) -> Result<(), WbcError> {
         params.validate().map_err(WbcError::Params)?;
         self.params = params;
+        Ok(())
+    }
+
+    /// Replaces the joint-limit rows' settings ([`JointLimits`]; the default is on).
+    pub fn set_joint_limits(&mut self, limits: JointLimits) -> Result<(), WbcError> {
+        limits.validate().map_err(WbcError::Params)?;
+        self.joint_limits = limits;
         Ok(())
     }
 
@@ -539,6 +578,7 @@ impl Wbc {
             qdd: [0.0; NV],
             forces: [Vec3::zeros(); N_POINTS],
             tau: [0.0; N_JOINTS],
+            limit_slack: x[S0..N].iter().fold(0.0, |a: f64, b| a.max(*b)),
             info,
         };
         sol.qdd.copy_from_slice(&x[..NV]);
@@ -754,6 +794,23 @@ impl Wbc {
             self.qp.b[R_TMAX + k] = self.tau_max[k];
             self.qp.set_a(R_TMIN + k, T0 + k, -1.0);
             self.qp.b[R_TMIN + k] = self.tau_max[k];
+        }
+        // Joint limits: q̈ − s ≤ q̈_max, −q̈ − s ≤ −q̈_min, −s ≤ 0.
+        let jl = self.joint_limits;
+        for k in 0..N_JOINTS {
+            let (lo, hi) = self.q_limits[k];
+            let (amin, amax) = jl
+                .bounds(q[7 + k], v[6 + k], lo, hi)
+                .unwrap_or((-LOOSE, LOOSE));
+            self.qp.set_a(R_QMAX + k, 6 + k, 1.0);
+            self.qp.set_a(R_QMAX + k, S0 + k, -1.0);
+            self.qp.b[R_QMAX + k] = amax.min(LOOSE);
+            self.qp.set_a(R_QMIN + k, 6 + k, -1.0);
+            self.qp.set_a(R_QMIN + k, S0 + k, -1.0);
+            self.qp.b[R_QMIN + k] = -amin.max(-LOOSE);
+            self.qp.set_a(R_SPOS + k, S0 + k, -1.0);
+            self.qp.add_diag(S0 + k, jl.slack_weight);
+            self.qp.c[S0 + k] = jl.slack_weight;
         }
     }
 }

@@ -274,3 +274,87 @@ impl WbcParams {
         }
     }
 }
+
+/// Joint position and velocity limits as rows of the QP (`[joint_limits]` in `config/wbc.toml`).
+///
+/// Eq. 3.45 has no joint-limit rows; without them a long swing or an impact can drive a knee
+/// past its soft limit while every task is met. Each joint gets
+/// `q̈_min − s ≤ q̈ ≤ q̈_max + s`, `s ≥ 0`, with the bounds that stop it at the limit within
+/// `horizon` under constant acceleration, `q̈_max = 2·(q_hi − q − v·T)/T²`, and that keep
+/// `|v| ≤ velocity_max` after `T`, `q̈_max ≤ (v_max − v)/T` (Del Prete, "Joint position and
+/// velocity bounds in discrete-time acceleration/torque control", RA-L 2018, takes the same
+/// horizon view). The slack `s` costs `slack_weight·(s + ½·s²)`: the linear term makes the
+/// penalty exact (no slack while the rows' multipliers stay below the weight), the quadratic one
+/// grows it with the violation, and the problem stays feasible when the torque limits cannot stop
+/// the joint in time; the solution then stops it as hard as they allow. 1e3 costs about one
+/// interior-point iteration over no rows; 1e5 cost eight.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimits {
+    /// Horizon `T` of the bounds, s; 0 turns the rows off (they stay in the pattern, loose).
+    pub horizon: f64,
+    /// Distance kept inside the model's soft position limits (Appendix C), rad.
+    pub margin: f64,
+    /// Joint speed bound, rad/s.
+    pub velocity_max: f64,
+    /// Weight of the slack's cost `w·(s + ½·s²)`, s in rad/s².
+    pub slack_weight: f64,
+}
+
+impl Default for JointLimits {
+    fn default() -> Self {
+        JointLimits {
+            horizon: 0.05,
+            margin: 0.0,
+            velocity_max: 14.0,
+            slack_weight: 1e3,
+        }
+    }
+}
+
+impl JointLimits {
+    /// Off: no joint-limit rows act.
+    pub const OFF: JointLimits = JointLimits {
+        horizon: 0.0,
+        margin: 0.0,
+        velocity_max: 14.0,
+        slack_weight: 1e3,
+    };
+
+    /// Checks the values; returns the first offending field's name.
+    pub fn validate(&self) -> Result<(), String> {
+        let fields = [
+            ("joint_limits.horizon", self.horizon, 0.0),
+            ("joint_limits.margin", self.margin, 0.0),
+        ];
+        for (name, v, min) in fields {
+            if !(v.is_finite() && v >= min) {
+                return Err(format!("{name} must be finite and >= {min}, got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("joint_limits.velocity_max", self.velocity_max),
+            ("joint_limits.slack_weight", self.slack_weight),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be finite and > 0, got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The `(q̈_min, q̈_max)` bounds of one joint at position `q` and rate `v` inside the position
+    /// limits `(lo, hi)`. `None` when the rows are off.
+    pub fn bounds(&self, q: f64, v: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
+        let t = self.horizon;
+        if t <= 0.0 {
+            return None;
+        }
+        let (lo, hi) = (lo + self.margin, hi - self.margin);
+        let pos_max = 2.0 * (hi - q - v * t) / (t * t);
+        let pos_min = 2.0 * (lo - q - v * t) / (t * t);
+        let vel_max = (self.velocity_max - v) / t;
+        let vel_min = (-self.velocity_max - v) / t;
+        Some((pos_min.max(vel_min), pos_max.min(vel_max)))
+    }
+}

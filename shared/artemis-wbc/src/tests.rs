@@ -395,8 +395,9 @@ fn exported_problem_reads_back_rebuilds_and_solves_to_the_same_solution() {
         assert_eq!(rec.a.colptr, a.colptr);
         assert_eq!(rec.q, c);
         assert_eq!(rec.b, b);
-        assert_eq!((rec.n, rec.m, rec.zero, rec.nonneg), (58, 90, 26, 64));
+        assert_eq!((rec.n, rec.m, rec.zero, rec.nonneg), (78, 150, 26, 124));
         assert_eq!(rec.blocks["tau"], [38, 58]);
+        assert_eq!(rec.blocks["slack"], [58, 78]);
         assert_eq!(rec.x.as_deref(), Some(&w.qp().x[..]));
         assert_eq!(rec.status, "Solved");
         let (status, x) = rec.solve(settings.clarabel()).unwrap();
@@ -488,7 +489,13 @@ fn the_condensed_qp_gives_the_full_qps_optimum_and_holds_the_dynamics() {
         for k in 0..N_JOINTS {
             q[7 + k] += rng.random_range(-0.1..0.1);
         }
-        let v: Vec<f64> = (0..NV).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let mut v: Vec<f64> = (0..NV).map(|_| rng.random_range(-0.5..0.5)).collect();
+        if trial % 5 == 4 {
+            // A knee at its lower limit, moving toward it: the joint-limit rows bind.
+            let k = model.joint_index("right_knee_pitch").unwrap();
+            q[7 + k] = model.lower_limits[k] + 0.005;
+            v[6 + k] = -2.0;
+        }
         let contact = if trial % 3 == 2 {
             [true, false, true, true]
         } else {
@@ -526,7 +533,7 @@ fn the_condensed_qp_gives_the_full_qps_optimum_and_holds_the_dynamics() {
             }
         }
         // The export sees the full problem and the expanded solution.
-        assert_eq!((cond.qp().n(), cond.qp().m()), (58, 90));
+        assert_eq!((cond.qp().n(), cond.qp().m()), (78, 150));
         assert_eq!(&cond.qp().x[..NV], &b.qdd[..]);
     }
     // Both hold the dynamics to rounding: the interior point method meets linear equalities
@@ -536,4 +543,107 @@ fn the_condensed_qp_gives_the_full_qps_optimum_and_holds_the_dynamics() {
         worst_cond < 1e-9,
         "condensed dynamics residual {worst_cond}"
     );
+}
+
+#[test]
+fn joint_limit_bounds_stop_a_joint_at_its_limit_within_the_horizon() {
+    let jl = JointLimits::default();
+    let t = jl.horizon;
+    // At rest on the upper limit: no acceleration toward it; free the other way.
+    let (amin, amax) = jl.bounds(1.0, 0.0, -1.0, 1.0).unwrap();
+    assert_eq!(amax, 0.0);
+    assert!(amin < -100.0);
+    // Moving toward the limit: constant q̈_max from (q, v) reaches the limit exactly at T.
+    for (q, v) in [(0.9, 1.0), (0.5, 3.0), (0.99, -0.5), (1.02, 0.0)] {
+        let (_, amax) = jl.bounds(q, v, -1.0, 1.0).unwrap();
+        let q_t = q + v * t + 0.5 * amax * t * t;
+        if amax < (jl.velocity_max - v) / t {
+            assert!((q_t - 1.0).abs() < 1e-12, "q {q} v {v}: q(T) = {q_t}");
+        }
+    }
+    // The velocity bound: at the speed limit, no further acceleration.
+    let (_, amax) = jl.bounds(0.0, jl.velocity_max, -10.0, 10.0).unwrap();
+    assert!(amax.abs() < 1e-12);
+    // Margin moves the limit inward; off gives no bounds.
+    let m = JointLimits { margin: 0.1, ..jl };
+    assert_eq!(m.bounds(0.9, 0.0, -1.0, 1.0).unwrap().1, 0.0);
+    assert_eq!(JointLimits::OFF.bounds(0.0, 0.0, -1.0, 1.0), None);
+    assert!(
+        JointLimits {
+            horizon: -1.0,
+            ..jl
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        JointLimits {
+            slack_weight: 0.0,
+            ..jl
+        }
+        .validate()
+        .unwrap_err()
+        .contains("slack_weight")
+    );
+}
+
+/// A posture target beyond a joint's limit: without the rows the QP accelerates the joint past
+/// it; with them the joint's q̈ meets its bound and no slack is used.
+#[test]
+fn a_posture_target_beyond_a_limit_is_held_at_the_bound() {
+    let model = load_default().unwrap();
+    let q0 = stand_q(&model);
+    let k = model.joint_index("left_elbow_pitch").unwrap();
+    let (lo, hi) = (model.lower_limits[k], model.upper_limits[k]);
+    let mut q = q0.clone();
+    q[7 + k] = hi - 0.01;
+    let mut v = vec![0.0; NV];
+    v[6 + k] = 1.0;
+    let mut w = wbc(&model);
+    let mut off = wbc(&model);
+    off.set_joint_limits(JointLimits::OFF).unwrap();
+    w.update_model(&model, &q, &v);
+    let mut inp = input(&w, &q, &v, [true; 4]);
+    inp.arm_posture[k - 10] = hi + 0.5;
+    let a = w.solve(&model, &inp).unwrap();
+    let b = off.solve(&model, &inp).unwrap();
+    let (_, amax) = JointLimits::default()
+        .bounds(q[7 + k], v[6 + k], lo, hi)
+        .unwrap();
+    assert!(amax < -20.0, "bound {amax}");
+    assert!(b.qdd[6 + k] > 0.0, "unconstrained q̈ {}", b.qdd[6 + k]);
+    assert!(
+        a.qdd[6 + k] <= amax + 1e-6,
+        "q̈ {} > bound {amax}",
+        a.qdd[6 + k]
+    );
+    assert!(a.limit_slack < 1e-6, "slack {}", a.limit_slack);
+    assert!(dynamics_residual(&model, &q, &v, &a) < 1e-6);
+}
+
+/// When the torque limits cannot meet a bound, the slack keeps the problem feasible and the
+/// joint is stopped as hard as the torques allow.
+#[test]
+fn an_unreachable_bound_is_met_through_the_slack_at_the_torque_limit() {
+    let model = load_default().unwrap();
+    let q0 = stand_q(&model);
+    let k = model.joint_index("left_knee_pitch").unwrap();
+    let mut q = q0.clone();
+    q[7 + k] = model.lower_limits[k];
+    let mut v = vec![0.0; NV];
+    v[6 + k] = -40.0;
+    let mut w = wbc(&model);
+    w.update_model(&model, &q, &v);
+    // Left foot in the air: the knee's deceleration comes from its torque alone.
+    let inp = input(&w, &q, &v, [false, false, true, true]);
+    let sol = w.solve(&model, &inp).unwrap();
+    assert!(sol.limit_slack > 1.0, "slack {}", sol.limit_slack);
+    assert!(
+        // The knee pushes near its limit (the other leg joints share the work through coupling).
+        sol.tau[k] >= 0.95 * model.effort_limits[k],
+        "knee torque {} of {}",
+        sol.tau[k],
+        model.effort_limits[k]
+    );
+    assert!(sol.qdd[6 + k] > 100.0, "knee q̈ {}", sol.qdd[6 + k]);
 }
