@@ -88,11 +88,10 @@ fn runs_in_place_with_flight_phases_then_forward() {
     }
 }
 
-/// Not reliable yet, so not in CI (`cargo test -p artemis-integration --test run -- --ignored`):
-/// it passed once at 0.5 m/s before the sim's self-collision came in, then a WALK segment after
-/// RUN tripped a knee or hip roll limit in 4 of 4 lockstep runs (0.5, 0.4 and 0 m/s; issue 12).
+/// The live walk–run continuum (Section 4.3.2): 5 walk → run → walk cycles at 0.5 m/s without a
+/// stop. Walking after RUN tripped a knee or hip roll limit in 4 of 4 runs until the WBC got its
+/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 7 of 7.
 #[test]
-#[ignore = "a WALK segment after RUN trips a knee or hip roll limit in 4 of 4 runs (issue 12)"]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let mut r = session("walkrun", 100_000);
