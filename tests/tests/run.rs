@@ -86,11 +86,39 @@ fn runs_in_place_with_flight_phases_then_forward() {
         );
         assert!(n as f64 >= 0.8 * 10.0 / STRIDE, "{n} flights in 10 s");
     }
+
+    // Stop from running at 0.4 m/s, as `artemis command --mode balance --vx 0` asks: the
+    // lift-off percentage slews back to 1, WALK's capture steps stop the robot, BALANCE holds
+    // it. Straight from 0.8 m/s the lateral sway of the stop brought a thigh within the 1 cm
+    // self-collision margin of a forearm (1 of 1 lockstep runs; docs/LOCOMOTION.md).
+    r.velocity(0.4, 0.0, 0.0);
+    end += 0.4 / 0.3 + 2.0;
+    r.run_to(at(end));
+    r.velocity(0.0, 0.0, 0.0);
+    r.cmd.set_mode_request(ModeRequest::Balance);
+    let asked = at(end);
+    end += 12.0;
+    r.run_to(at(end));
+    let balance = r
+        .statuses(asked, at(end))
+        .find(|c| c.state() == Ok(FsmState::Balance))
+        .map(|c| c.tick)
+        .unwrap_or_else(|| panic!("never stopped into BALANCE: {}", r.s.log("controller")));
+    r.assert_stepping(
+        t0,
+        at(end),
+        &[FsmState::Run, FsmState::Walk, FsmState::Balance],
+    );
+    r.assert_walking(balance, at(end), FsmState::Balance);
+    eprintln!(
+        "stopped from 0.4 m/s running into BALANCE {:.2} s after the request",
+        (balance - asked) as f64 * 1e-3
+    );
 }
 
 /// The live walk–run continuum (Section 4.3.2): 5 walk → run → walk cycles at 0.5 m/s without a
 /// stop. Walking after RUN tripped a knee or hip roll limit in 4 of 4 runs until the WBC got its
-/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 7 of 7.
+/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 8 of 8 (4 at a slack weight of 1e5, 4 at the committed 1e3).
 #[test]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
