@@ -117,8 +117,8 @@ fn runs_in_place_with_flight_phases_then_forward() {
 }
 
 /// The live walk–run continuum (Section 4.3.2): 5 walk → run → walk cycles at 0.5 m/s without a
-/// stop. Walking after RUN tripped a knee or hip roll limit in 4 of 4 runs until the WBC got its
-/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 8 of 8 (4 at a slack weight of 1e5, 4 at the committed 1e3).
+/// stop, three by mode and two by the lift-off percentage within RUN. Walking after RUN tripped a knee or hip roll limit in 4 of 4 runs until the WBC got its
+/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 8 of 8 (4 at a slack weight of 1e5, 4 at the committed 1e3), and 2 of 2 with cycles 3-4 by lift-off percentage.
 #[test]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
@@ -133,24 +133,34 @@ fn walk_run_walk_five_times_without_a_stop() {
     r.velocity(0.5, 0.0, 0.0);
     let mut end = 5.0;
     r.run_to(at(end));
+    // Cycles 0-2 switch the mode (RUN, then WALK); cycles 3-4 stay in RUN and move the lift-off
+    // percentage from 0.7 to 1 and back, as `artemis command --mode run --lift-off 1.0` does.
     for k in 0..5 {
-        for (mode, state) in [
-            (ModeRequest::Run, FsmState::Run),
-            (ModeRequest::Walk, FsmState::Walk),
-        ] {
+        let back = if k < 3 {
+            (ModeRequest::Walk, 0.7, FsmState::Walk)
+        } else {
+            (ModeRequest::Run, 1.0, FsmState::Run)
+        };
+        for (mode, lift_off, state) in [(ModeRequest::Run, 0.7, FsmState::Run), back] {
             r.cmd.set_mode_request(mode);
+            r.cmd.lift_off_percentage = lift_off;
             end += 6.0;
             r.run_to(at(end));
             r.assert_stepping(t0, at(end), &[FsmState::Walk, FsmState::Run]);
             let last = r.statuses(at(end - 0.1), at(end)).last().expect("status");
             assert_eq!(last.state(), Ok(state), "cycle {k}");
-            // After the 0.6 s slew of the lift-off percentage: flights running, none walking.
+            // After the 0.6 s slew of the lift-off percentage: flights at 0.7, none at 1.
             let (_, n) = flight_stats(&r, at(end - 4.0), at(end));
-            eprintln!("cycle {k} {state:?}: {n} flights in the last 4 s");
-            if state == FsmState::Run {
-                assert!(n as f64 >= 0.8 * 4.0 / STRIDE, "cycle {k}: {n} flights");
-            } else {
+            let walking = mode == ModeRequest::Walk || lift_off == 1.0;
+            eprintln!(
+                "cycle {k} {state:?}, lift-off {}: {n} flights in the last 4 s",
+                last.gait_lift_off
+            );
+            if walking {
                 assert_eq!(n, 0, "cycle {k}: flights while walking");
+                assert_eq!(last.gait_lift_off, 1.0, "cycle {k}");
+            } else {
+                assert!(n as f64 >= 0.8 * 4.0 / STRIDE, "cycle {k}: {n} flights");
             }
         }
     }
