@@ -117,8 +117,10 @@ fn runs_in_place_with_flight_phases_then_forward() {
 }
 
 /// The live walk–run continuum (Section 4.3.2): 5 walk → run → walk cycles at 0.5 m/s without a
-/// stop, three by mode and two by the lift-off percentage within RUN. Walking after RUN tripped a knee or hip roll limit in 4 of 4 runs until the WBC got its
-/// joint-limit rows (`[joint_limits]` in `config/wbc.toml`); with them it passed 8 of 8 (4 at a slack weight of 1e5, 4 at the committed 1e3), and 2 of 2 with cycles 3-4 by lift-off percentage.
+/// stop, three by mode and two by the lift-off percentage within RUN. Walking after RUN tripped a
+/// knee or hip roll limit in 4 of 4 runs until the WBC got its joint-limit rows
+/// (`[joint_limits]` in `config/wbc.toml`); with them the mode-only version passed 8 of 8 (4 at a
+/// slack weight of 1e5, 4 at the committed 1e3), and this one 2 of 2.
 #[test]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
