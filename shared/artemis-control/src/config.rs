@@ -294,40 +294,7 @@ impl ControllerConfig {
             path: wp.clone(),
             message: e.to_string(),
         })?;
-        let w: WbcFile = toml::from_str(&wtext).map_err(|e| ConfigError::Parse {
-            path: wp.clone(),
-            message: e.to_string(),
-        })?;
-        w.balance.validate().map_err(|m| ConfigError::Invalid {
-            path: wp.clone(),
-            key: "balance".into(),
-            message: m,
-        })?;
-        if !(w.solver.max_iter > 0
-            && w.solver.time_limit.is_finite()
-            && w.solver.time_limit >= 0.0
-            && w.solver.tolerance > 0.0)
-        {
-            return Err(ConfigError::Invalid {
-                path: wp,
-                key: "solver".into(),
-                message: "max_iter > 0, time_limit >= 0 and tolerance > 0 are required".into(),
-            });
-        }
-        w.walk.validate().map_err(|m| ConfigError::Invalid {
-            path: wp.clone(),
-            key: "walk".into(),
-            message: m,
-        })?;
-        w.run.validate().map_err(|m| ConfigError::Invalid {
-            path: wp.clone(),
-            key: "run".into(),
-            message: m,
-        })?;
-        c.balance.wbc = w.balance;
-        c.walk.wbc = w.walk;
-        c.run.wbc = w.run;
-        c.balance.solver = w.solver;
+        c.apply_wbc(&wtext, &wp)?;
         if let Some(rel) = &c.estimation_file {
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
                 ConfigError::Invalid {
@@ -339,6 +306,46 @@ impl ControllerConfig {
             c.estimation = Some(est);
         }
         Ok(c)
+    }
+
+    /// Parses and validates the whole-body controller file (`balance.wbc`: solver settings and
+    /// the BALANCE, WALK and RUN weights) into this configuration; `origin` names it in errors.
+    pub fn apply_wbc(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
+        let w: WbcFile = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: origin.into(),
+            message: e.to_string(),
+        })?;
+        w.balance.validate().map_err(|m| ConfigError::Invalid {
+            path: origin.into(),
+            key: "balance".into(),
+            message: m,
+        })?;
+        if !(w.solver.max_iter > 0
+            && w.solver.time_limit.is_finite()
+            && w.solver.time_limit >= 0.0
+            && w.solver.tolerance > 0.0)
+        {
+            return Err(ConfigError::Invalid {
+                path: origin.into(),
+                key: "solver".into(),
+                message: "max_iter > 0, time_limit >= 0 and tolerance > 0 are required".into(),
+            });
+        }
+        w.walk.validate().map_err(|m| ConfigError::Invalid {
+            path: origin.into(),
+            key: "walk".into(),
+            message: m,
+        })?;
+        w.run.validate().map_err(|m| ConfigError::Invalid {
+            path: origin.into(),
+            key: "run".into(),
+            message: m,
+        })?;
+        self.balance.wbc = w.balance;
+        self.walk.wbc = w.walk;
+        self.run.wbc = w.run;
+        self.balance.solver = w.solver;
+        Ok(())
     }
 
     /// Parses and validates configuration text; `origin` names it in errors.
