@@ -283,6 +283,24 @@ impl HwConfig {
         if raw.bus.baud == 0 {
             return Err(bad("bus.baud".into(), "must be positive".into()));
         }
+        // The device gains are programmed into every actuator at bring-up: NaN or a negative
+        // value would be written as is.
+        for (key, v) in [
+            ("actuator.device_kp", raw.actuator.device_kp),
+            ("actuator.device_kd", raw.actuator.device_kd),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(key.into(), format!("{v} must be finite and >= 0")));
+            }
+        }
+        for (key, v) in [
+            ("actuator.torque_constant", raw.actuator.torque_constant),
+            ("actuator.max_current", raw.actuator.max_current),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(key.into(), format!("{v} must be finite and > 0")));
+            }
+        }
         let mut slots: Vec<Option<ResolvedJoint>> = vec![None; N_JOINTS];
         let mut ids: BTreeMap<(ChainId, u8), String> = BTreeMap::new();
         for (k, j) in raw.joint.iter().enumerate() {

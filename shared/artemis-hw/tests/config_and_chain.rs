@@ -29,6 +29,30 @@ fn repository_config_is_valid_and_complete() {
 }
 
 #[test]
+fn actuator_defaults_must_be_finite_and_in_range() {
+    // Found by artemis-fuzz (hw-toml): `device_kd = nan` was accepted and would have been
+    // programmed into every actuator at bring-up.
+    let t = repo_text();
+    for (from, to, field) in [
+        ("device_kd = 0.0", "device_kd = nan", "actuator.device_kd"),
+        ("device_kp = 0.0", "device_kp = -1.0", "actuator.device_kp"),
+        ("device_kp = 0.0", "device_kp = inf", "actuator.device_kp"),
+    ] {
+        assert!(t.contains(from), "{from}");
+        let e = HwConfig::parse(&t.replacen(from, to, 1), "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains(field), "{to}: {e}");
+    }
+    let tc = t
+        .lines()
+        .find(|l| l.starts_with("torque_constant"))
+        .unwrap();
+    let e = HwConfig::parse(&t.replacen(tc, "torque_constant = nan", 1), "x.toml").unwrap_err();
+    assert!(e.to_string().contains("actuator.torque_constant"), "{e}");
+}
+
+#[test]
 fn config_errors_name_the_field() {
     let t = repo_text();
     let e = HwConfig::parse(
