@@ -132,6 +132,11 @@ struct ActuatorFile {
     actuator: Vec<ActuatorSpec>,
 }
 
+/// A finite `[lower, upper]` with `lower <= upper`.
+fn ordered([lo, hi]: [f64; 2]) -> bool {
+    lo.is_finite() && hi.is_finite() && lo <= hi
+}
+
 /// Parses an actuator table from TOML text. `origin` names the source in errors.
 pub fn parse_actuators(text: &str, origin: &str) -> Result<Vec<ActuatorSpec>, ModelError> {
     let file: ActuatorFile = toml::from_str(text).map_err(|e| ModelError::Actuators {
@@ -147,7 +152,8 @@ pub fn parse_actuators(text: &str, origin: &str) -> Result<Vec<ActuatorSpec>, Mo
         ]
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0)
-            && a.soft_position[0] <= a.soft_position[1];
+            && ordered(a.soft_position)
+            && a.hard_position.is_none_or(ordered);
         if !ok {
             return Err(ModelError::Actuators {
                 path: origin.into(),
@@ -569,5 +575,28 @@ impl Model {
         let mut q = vec![0.0; self.nq];
         q[6] = 1.0;
         q
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ROW: &str = "[[actuator]]\njoint = \"left_knee_pitch\"\ngear_ratio = 10.0\n\
+                       reflected_inertia = 0.05\nsoft_position = [-0.9, 0.4]\n\
+                       hard_position = [-2.0, 2.0]\nsoft_torque = 100.0\npeak_torque = 200.0\n";
+
+    #[test]
+    fn position_limits_must_be_finite_and_ordered() {
+        assert_eq!(parse_actuators(ROW, "a.toml").unwrap().len(), 1);
+        // Found by artemis-fuzz (actuators-toml): a NaN hard limit was accepted unchecked.
+        for (from, to) in [
+            ("hard_position = [-2.0, 2.0]", "hard_position = [-2.0, nan]"),
+            ("hard_position = [-2.0, 2.0]", "hard_position = [2.0, -2.0]"),
+            ("soft_position = [-0.9, 0.4]", "soft_position = [-inf, 0.4]"),
+        ] {
+            let e = parse_actuators(&ROW.replace(from, to), "a.toml").unwrap_err().to_string();
+            assert!(e.contains("a.toml") && e.contains("left_knee_pitch"), "{to}: {e}");
+        }
     }
 }
