@@ -272,15 +272,21 @@ impl Scene {
         let mut geoms = Vec::new();
         for (g, rb) in f.random_boxes.iter().enumerate() {
             let key = |k: &str| format!("random_boxes[{g}].{k}");
+            let from = geoms.len();
             random_boxes(rb, g, clear, &mut geoms).map_err(|(k, why)| bad(key(k), why))?;
+            thick_enough(&geoms[from..]).map_err(|why| bad(format!("random_boxes[{g}]"), why))?;
         }
         for (g, s) in f.slope.iter().enumerate() {
             let key = |k: &str| format!("slope[{g}].{k}");
+            let from = geoms.len();
             slope(s, g, clear, &mut geoms).map_err(|(k, why)| bad(key(k), why))?;
+            thick_enough(&geoms[from..]).map_err(|why| bad(format!("slope[{g}]"), why))?;
         }
         for (g, b) in f.boxes.iter().enumerate() {
             let key = |k: &str| format!("box[{g}].{k}");
+            let from = geoms.len();
             one_box(b, g, clear, &mut geoms).map_err(|(k, why)| bad(key(k), why))?;
+            thick_enough(&geoms[from..]).map_err(|why| bad(format!("box[{g}]"), why))?;
         }
         Ok(Scene {
             name: name.into(),
@@ -342,6 +348,25 @@ fn finite_range(r: [f64; 2], key: &'static str, unit: &str) -> Result<(), KeyErr
                 r[0], r[1]
             ),
         ))
+    }
+}
+
+/// Smallest half side of a generated geom, m. Positive inputs can still make a degenerate box
+/// (a 5e-324° slope gives a flat top 0 m high), which MuJoCo refuses far from the scene file.
+const MIN_HALF_SIZE: f64 = 0.5e-3;
+
+fn thick_enough(geoms: &[SceneGeom]) -> Result<(), String> {
+    match geoms
+        .iter()
+        .find(|g| g.half_size.iter().any(|&h| h.is_nan() || h < MIN_HALF_SIZE))
+    {
+        Some(g) => Err(format!(
+            "generates {} with half sides {:?} m: every side must be at least {} m",
+            g.name,
+            g.half_size,
+            2.0 * MIN_HALF_SIZE
+        )),
+        None => Ok(()),
     }
 }
 
@@ -644,6 +669,30 @@ mod tests {
             e.contains("n.toml") && e.contains("random_boxes[0]") && e.contains("only 0 of 5"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn degenerate_geoms_are_refused_naming_the_entry() {
+        // Found by artemis-fuzz (scene-toml): angle_deg = 5.5e-324 passed "(0, 30]" and made a
+        // flat top 0 m high, which MuJoCo would refuse at load, far from this file.
+        let slope = "[[slope]]\nangle_deg = 5.5e-324\nstart_x = 1.0\nlength = 3.0\nwidth = 2.0\n\
+                     y = 0.0\nplateau = 1.0\n";
+        let e = Scene::parse(slope, "s", "s.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("s.toml") && e.contains("slope[0]") && e.contains("at least 0.001 m"),
+            "{e}"
+        );
+        let e = Scene::parse(
+            &slope.replace("length = 3.0", "length = 1e-300"),
+            "s",
+            "s.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("slope[0]"), "{e}");
+        // A real 5 degree slope still loads.
+        let ok = Scene::parse(&slope.replace("5.5e-324", "5.0"), "s", "s.toml").unwrap();
+        assert_eq!(ok.geoms.len(), 2);
     }
 
     #[test]
