@@ -153,12 +153,14 @@ pub fn parse_actuators(text: &str, origin: &str) -> Result<Vec<ActuatorSpec>, Mo
         .iter()
         .all(|x| x.is_finite() && *x >= 0.0)
             && ordered(a.soft_position)
-            && a.hard_position.is_none_or(ordered);
+            && a.hard_position.is_none_or(ordered)
+            && a.mirror_sign.is_none_or(|m| m == 1.0 || m == -1.0);
         if !ok {
             return Err(ModelError::Actuators {
                 path: origin.into(),
                 message: format!(
-                    "actuator `{}` has a negative, non-finite or empty entry",
+                    "actuator `{}` has a negative, non-finite or empty entry, or a mirror_sign \
+                     other than +1 or -1",
                     a.joint
                 ),
             });
@@ -594,9 +596,23 @@ mod tests {
             ("hard_position = [-2.0, 2.0]", "hard_position = [-2.0, nan]"),
             ("hard_position = [-2.0, 2.0]", "hard_position = [2.0, -2.0]"),
             ("soft_position = [-0.9, 0.4]", "soft_position = [-inf, 0.4]"),
+            // Also artemis-fuzz: mirror_sign = nan (documented as +1 or -1).
+            (
+                "peak_torque = 200.0",
+                "peak_torque = 200.0\nmirror_sign = nan",
+            ),
+            (
+                "peak_torque = 200.0",
+                "peak_torque = 200.0\nmirror_sign = 0.5",
+            ),
         ] {
-            let e = parse_actuators(&ROW.replace(from, to), "a.toml").unwrap_err().to_string();
-            assert!(e.contains("a.toml") && e.contains("left_knee_pitch"), "{to}: {e}");
+            let e = parse_actuators(&ROW.replace(from, to), "a.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("a.toml") && e.contains("left_knee_pitch"),
+                "{to}: {e}"
+            );
         }
     }
 }
