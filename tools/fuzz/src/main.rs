@@ -19,13 +19,23 @@ struct Args {
     #[arg(long)]
     list: bool,
     /// Generated inputs to run.
-    #[arg(long, value_name = "N", default_value_t = 100_000)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 100_000,
+        allow_negative_numbers = true
+    )]
     iterations: u64,
     /// Seed of the generator (input i depends only on seed and i).
-    #[arg(long, value_name = "S", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     seed: u64,
     /// Stop after this many seconds even if fewer than N inputs have run.
-    #[arg(long, value_name = "SECONDS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "SECONDS", value_parser = clap::value_parser!(u64).range(1..), allow_negative_numbers = true)]
     max_time: Option<u64>,
     /// Run this saved input once instead of generating (a file written after a failure).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["iterations", "max_time"])]

@@ -48,7 +48,7 @@ pub const TEXT_EDGES: &[&str] = &[
 ];
 
 /// Edge values as binary numbers.
-fn binary_edge(rng: &mut Rng) -> ([u8; 8], usize) {
+pub fn binary_edge(rng: &mut Rng) -> ([u8; 8], usize) {
     let f64s = [
         f64::NAN,
         -f64::NAN,
@@ -211,7 +211,8 @@ fn replace_number_text(buf: &mut Vec<u8>, rng: &mut Rng) {
         .filter(|&i| {
             let c = buf[i];
             (c.is_ascii_digit() || c == b'-' || c == b'+')
-                && (i == 0 || !(buf[i - 1].is_ascii_alphanumeric() || buf[i - 1] == b'_'))
+                && (i == 0
+                    || !(buf[i - 1].is_ascii_alphanumeric() || b"_.+-".contains(&buf[i - 1])))
         })
         .collect();
     if starts.is_empty() {

@@ -11,8 +11,9 @@
 //! - `controller`: whole sequences of joint states, IMU samples, safety statuses and operator
 //!   commands through the same arrival rules as the process into a fresh
 //!   `artemis_control::Controller` (FSM, STAND, estimation, WBC, WALK/RUN), one tick per joint
-//!   state. Property: every command is finite, its positions inside the joint limits, its
-//!   torques inside the effort limits and its gains inside the configured ones.
+//!   state. Property: every command is finite and, in command mode, its positions inside the
+//!   joint limits, its torques inside the effort limits and its gains inside the configured
+//!   ones (what the safety process's command check demands).
 
 use std::path::Path;
 
@@ -65,6 +66,17 @@ fn record_len(kind: u8) -> usize {
 fn push<M: Message>(out: &mut Vec<u8>, kind: u8, m: &M) {
     out.push(kind);
     out.extend_from_slice(to_bytes(m));
+}
+
+/// Where each record of `input` starts.
+fn record_starts(input: &[u8]) -> Vec<usize> {
+    let mut v = Vec::new();
+    let mut at = 0;
+    while at < input.len() {
+        v.push(at);
+        at += 1 + record_len(input[at]);
+    }
+    v
 }
 
 /// Splits `input` into `(kind, bytes)` records; a short last record is zero-filled later.
@@ -312,8 +324,8 @@ pub struct ControllerTarget {
     config: ControllerConfig,
     max_kp: [f64; N_JOINTS],
     max_kd: [f64; N_JOINTS],
-    /// Ticks (joint states) run so far, for the report.
-    pub ticks: u64,
+    /// Ticks (joint states) run so far, per FSM state after the tick (`FsmState` order).
+    pub ticks: [u64; 6],
 }
 
 impl ControllerTarget {
@@ -338,7 +350,7 @@ impl ControllerTarget {
             config,
             max_kp,
             max_kd,
-            ticks: 0,
+            ticks: [0; 6],
         })
     }
 
@@ -358,6 +370,11 @@ impl ControllerTarget {
                     "tick {tick}: {name}: non-finite command {vals:?} ({:?})",
                     out.mode
                 ));
+            }
+            // Limits bind in command mode only: in Off and Damping the drives ignore q_des,
+            // τ_ff and kp, and safety checks them only for being finite (checks/command.rs).
+            if out.mode != artemis_control::CommandMode::Command {
+                continue;
             }
             let eps = 1e-9;
             if out.q_des[k] < m.lower_limits[k] - eps || out.q_des[k] > m.upper_limits[k] + eps {
@@ -442,18 +459,44 @@ impl Target for ControllerTarget {
             js.heel_force = [150.0, 150.0];
             push(out, KIND_JS, &js);
         }
-        let dict = Dictionary {
-            tokens: &[&[0xFF; 8], &[0; 8], &[KIND_JS], &[KIND_OP]],
-            text: false,
-        };
-        // More edits than the default on these long inputs: one mutate call per 16 records.
-        for _ in 0..1 + ticks / 16 {
+        // Field-level edits that keep the records aligned (most of them), then now and then a
+        // byte-level mutation that may shift everything after it into garbage.
+        let starts: Vec<usize> = record_starts(out);
+        for _ in 0..1 + rng.below(1 + ticks / 8) {
+            let at = *rng.pick(&starts);
+            let len = record_len(out[at]);
+            let off = at + 1 + rng.below(len);
+            if rng.one_in(3) {
+                out[off] = rng.byte();
+            } else {
+                // An edge value over a (probably) 8-byte-aligned field.
+                let off = at + 1 + (off - at - 1) / 8 * 8;
+                let (e, n) = crate::mutate::binary_edge(rng);
+                let end = (off + n).min(at + 1 + len);
+                out[off..end].copy_from_slice(&e[..end - off]);
+            }
+        }
+        if rng.one_in(8) {
+            let dict = Dictionary {
+                tokens: &[&[KIND_JS], &[KIND_OP]],
+                text: false,
+            };
             mutate(out, &[], &dict, rng, 1 << 20);
         }
     }
 
     fn stats(&self) -> Option<String> {
-        Some(format!("{} controller ticks", self.ticks))
+        let t = &self.ticks;
+        Some(format!(
+            "{} controller ticks: PASSIVE {}, STAND {}, BALANCE {}, WALK {}, RUN {}, HALT_DAMPING {}",
+            t.iter().sum::<u64>(),
+            t[0],
+            t[1],
+            t[3],
+            t[4],
+            t[5],
+            t[2]
+        ))
     }
 
     fn run(&mut self, input: &[u8]) -> Result<(), String> {
@@ -520,8 +563,8 @@ impl Target for ControllerTarget {
                         safety.as_ref(),
                         tick_op,
                     );
-                    c.tick(&inputs, &mut out);
-                    self.ticks += 1;
+                    let state = c.tick(&inputs, &mut out);
+                    self.ticks[(state.as_u8() as usize).min(5)] += 1;
                     self.check(&out, k)?;
                 }
             }
