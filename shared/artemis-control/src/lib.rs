@@ -324,7 +324,12 @@ impl Planner {
             com_target,
             com,
         });
-        if ok && out.tau_ff.iter().all(|x| x.is_finite()) {
+        // Every field, not only τ_ff: a NaN reference with finite torques came out of RUN
+        // (artemis-fuzz), and safety trips on a NaN anywhere.
+        let finite = [out.q_des, out.dq_des, out.tau_ff, out.kp, out.kd]
+            .iter()
+            .all(|a| a.iter().all(|x| x.is_finite()));
+        if ok && finite {
             plan.command = Some(out);
         } else {
             plan.fallback = true;

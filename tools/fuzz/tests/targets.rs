@@ -190,3 +190,28 @@ fn a_panic_is_caught_reported_written_and_replayed() {
     // A clean input passes.
     assert_eq!(artemis_fuzz::run_one(&mut Planted, &[0]), Ok(()));
 }
+
+/// Every input that once failed (`regressions/TARGET/*`, each committed with its fix)
+/// passes its target.
+#[test]
+fn saved_failing_inputs_pass() {
+    let dir = root().join("tools/fuzz/regressions");
+    let mut n = 0;
+    for t in std::fs::read_dir(&dir).unwrap() {
+        let t = t.unwrap().path();
+        let name = t.file_name().unwrap().to_str().unwrap().to_owned();
+        let mut target = artemis_fuzz::target(root(), &name).unwrap();
+        for f in std::fs::read_dir(&t).unwrap() {
+            let f = f.unwrap().path();
+            let input = std::fs::read(&f).unwrap();
+            assert_eq!(
+                artemis_fuzz::run_one(target.as_mut(), &input),
+                Ok(()),
+                "{}",
+                f.display()
+            );
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no saved inputs in {}", dir.display());
+}
