@@ -338,7 +338,8 @@ impl Scene {
 type KeyError = (&'static str, String);
 
 fn finite_range(r: [f64; 2], key: &'static str, unit: &str) -> Result<(), KeyError> {
-    if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] {
+    // The width too: uniform sampling over [-1e308, 1e308] gives inf.
+    if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && (r[1] - r[0]).is_finite() {
         Ok(())
     } else {
         Err((
@@ -356,6 +357,15 @@ fn finite_range(r: [f64; 2], key: &'static str, unit: &str) -> Result<(), KeyErr
 const MIN_HALF_SIZE: f64 = 0.5e-3;
 
 fn thick_enough(geoms: &[SceneGeom]) -> Result<(), String> {
+    if let Some(g) = geoms
+        .iter()
+        .find(|g| g.pos.iter().chain(&g.quat).any(|x| !x.is_finite()))
+    {
+        return Err(format!(
+            "generates {} at a non-finite pose {:?}, {:?}",
+            g.name, g.pos, g.quat
+        ));
+    }
     match geoms
         .iter()
         .find(|g| g.half_size.iter().any(|&h| h.is_nan() || h < MIN_HALF_SIZE))
@@ -690,6 +700,17 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("slope[0]"), "{e}");
+        // Also artemis-fuzz (seed 1, iteration 7618181): x = [-1e308, 1e308] is finite and
+        // ordered, but its width is not: a box at x = inf.
+        let boxes = format!(
+            "[[random_boxes]]\n{}",
+            BOXES.replace("x = [0.5, 4.0]", "x = [-1e308, 1e308]")
+        );
+        let e = Scene::parse(&boxes, "b", "b.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("b.toml") && e.contains("random_boxes[0].x"),
+            "{e}"
+        );
         // A real 5 degree slope still loads.
         let ok = Scene::parse(&slope.replace("5.5e-324", "5.0"), "s", "s.toml").unwrap();
         assert_eq!(ok.geoms.len(), 2);
