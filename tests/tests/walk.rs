@@ -74,11 +74,11 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
     );
 }
 
-/// Forward speed held for 20 s in CI (ramped at the `[walk.commands]` slew limit). 0.6 m/s is
-/// the fastest sustained (`docs/LOCOMOTION.md`), but at 0.6 the left hip roll came within
-/// 0.001 rad of its limit in one of four runs, and at 0.5 one of six full CI runs brought the
-/// right thigh to the 1 cm self-collision margin of the forearm; CI holds 0.4.
-const TOP_SPEED: f64 = 0.4;
+/// Forward speed held for 20 s in CI (ramped at the `[walk.commands]` slew limit). With a
+/// 0.45 s swing throughout, 0.6 m/s came within 0.001 rad of the hip roll limit or tripped the
+/// thigh-forearm self-collision margin; since the swing quickens with speed
+/// (`[walk.gait] fast_swing_time`, 0.35 s from 0.6 m/s) CI holds 0.8 (docs/LOCOMOTION.md).
+const TOP_SPEED: f64 = 0.8;
 /// Largest impulse survived while stepping in place, at random gait phase and direction:
 /// `PUSH_N` for 0.1 s at the pelvis (README, "Walking").
 const PUSH_N: f64 = 40.0;

@@ -384,7 +384,7 @@ impl Walk {
         self.gait.set_swing_time(if self.ran {
             self.run.swing_time
         } else {
-            c.gait.swing_time
+            c.gait.swing_time_at(cmd.velocity[0].hypot(cmd.velocity[1]))
         });
         // The Running column, RUN's footstep limits and its velocity correction apply while
         // the gait has flights, not from the FSM's switch: back in WALK the stance arcs of the

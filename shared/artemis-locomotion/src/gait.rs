@@ -20,6 +20,15 @@ use serde::Deserialize;
 pub struct GaitConfig {
     /// Swing time `T`, s (Section 4.3.1.1: 0.45 s walking on the robot).
     pub swing_time: f64,
+    /// Swing time at and above `fast_speed[1]`, s; between the two speeds it is interpolated
+    /// from `swing_time` (not in the dissertation: on this model a 0.45 s swing lets the
+    /// lateral sway grow above 0.4 m/s, and quicker steps catch it).
+    #[serde(default)]
+    pub fast_swing_time: Option<f64>,
+    /// Commanded speed range `[from, to]` over which the swing time moves to
+    /// `fast_swing_time`, m/s.
+    #[serde(default = "default_fast_speed")]
+    pub fast_speed: [f64; 2],
     /// A contact after this swing phase is a (possibly early) touchdown.
     pub early_touchdown: f64,
     /// Longest late extension of a swing, s.
@@ -33,10 +42,16 @@ pub struct GaitConfig {
     pub lift_off_at_early_touchdown: bool,
 }
 
+fn default_fast_speed() -> [f64; 2] {
+    [0.3, 0.6]
+}
+
 impl Default for GaitConfig {
     fn default() -> Self {
         GaitConfig {
             swing_time: 0.45,
+            fast_swing_time: None,
+            fast_speed: default_fast_speed(),
             early_touchdown: 0.6,
             late_extension: 0.1,
             min_stance: 0.02,
@@ -46,12 +61,37 @@ impl Default for GaitConfig {
 }
 
 impl GaitConfig {
+    /// The swing time for a commanded horizontal speed (m/s): `swing_time` up to
+    /// `fast_speed[0]`, `fast_swing_time` from `fast_speed[1]`, linear between.
+    pub fn swing_time_at(&self, speed: f64) -> f64 {
+        let Some(fast) = self.fast_swing_time else {
+            return self.swing_time;
+        };
+        let [a, b] = self.fast_speed;
+        let s = ((speed.abs() - a) / (b - a)).clamp(0.0, 1.0);
+        if s.is_nan() {
+            return self.swing_time;
+        }
+        self.swing_time + s * (fast - self.swing_time)
+    }
+
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.swing_time.is_finite() && (0.1..=2.0).contains(&self.swing_time)) {
             return Err(format!(
                 "swing_time {} must be in [0.1, 2] s",
                 self.swing_time
+            ));
+        }
+        if let Some(t) = self.fast_swing_time {
+            if !(t.is_finite() && (0.1..=2.0).contains(&t)) {
+                return Err(format!("fast_swing_time {t} must be in [0.1, 2] s"));
+            }
+        }
+        let [a, b] = self.fast_speed;
+        if !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b) {
+            return Err(format!(
+                "fast_speed [{a}, {b}] must be finite with 0 <= from < to (m/s)"
             ));
         }
         if !(self.early_touchdown.is_finite() && (0.0..=1.0).contains(&self.early_touchdown)) {
@@ -438,6 +478,7 @@ mod tests {
             late_extension: 0.1,
             min_stance: 0.0,
             lift_off_at_early_touchdown: false,
+            ..GaitConfig::default()
         });
         g.start(0.0, 0);
         assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
@@ -491,6 +532,7 @@ mod tests {
             late_extension: 0.1,
             min_stance: 0.02,
             lift_off_at_early_touchdown: true,
+            ..GaitConfig::default()
         });
         g.start(0.0, 0);
         assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
@@ -584,5 +626,31 @@ mod tests {
         g.set_swing_time(f64::NAN);
         g.set_swing_time(5.0);
         assert_eq!(g.swing_time(), 0.4);
+    }
+
+    #[test]
+    fn swing_time_follows_the_commanded_speed_between_the_two_speeds() {
+        let c = GaitConfig {
+            fast_swing_time: Some(0.35),
+            ..GaitConfig::default()
+        };
+        assert_eq!(c.swing_time_at(0.0), 0.45);
+        assert_eq!(c.swing_time_at(0.3), 0.45);
+        assert!((c.swing_time_at(0.45) - 0.40).abs() < 1e-12);
+        assert!((c.swing_time_at(-0.45) - 0.40).abs() < 1e-12);
+        assert_eq!(c.swing_time_at(0.6), 0.35);
+        assert_eq!(c.swing_time_at(2.0), 0.35);
+        assert_eq!(c.swing_time_at(f64::NAN), 0.45);
+        assert_eq!(GaitConfig::default().swing_time_at(1.0), 0.45);
+        let bad = GaitConfig {
+            fast_speed: [0.6, 0.3],
+            ..c
+        };
+        assert!(bad.validate().unwrap_err().contains("fast_speed"));
+        let bad = GaitConfig {
+            fast_swing_time: Some(0.0),
+            ..c
+        };
+        assert!(bad.validate().unwrap_err().contains("fast_swing_time"));
     }
 }
