@@ -22,12 +22,52 @@ impl BusArgs {
     }
 }
 
-/// Real-time scheduling of a process's time-critical thread.
+/// Real-time settings of a process (`artemis_rt`): what a launch profile's `realtime` table
+/// becomes on the command line (`artemis_rt::RtSettings::to_args`).
 #[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
 pub struct RtArgs {
     /// SCHED_FIFO priority (1..=99) of the time-critical thread [default: normal scheduling].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99), allow_negative_numbers = true)]
     pub rt_priority: Option<i32>,
+    /// SCHED_FIFO priority of another named thread of the process (repeatable).
+    #[arg(long, value_name = "NAME=N", value_parser = artemis_rt::parse_thread)]
+    pub rt_thread: Vec<(String, i64)>,
+    /// Lock all memory (mlockall), so page faults cannot stall a tick.
+    #[arg(long)]
+    pub rt_lock_memory: bool,
+    /// CPUs the process may run on, as `taskset -c` (`1`, `0,2-3`) [default: any].
+    #[arg(long, value_name = "LIST", value_parser = cpus)]
+    pub rt_cpus: Option<Cpus>,
+}
+
+/// A `--rt-cpus` list (a newtype: clap would take a bare `Vec` for repeated values).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Cpus(pub Vec<i64>);
+
+fn cpus(s: &str) -> Result<Cpus, String> {
+    artemis_rt::parse_cpus(s).map(Cpus)
+}
+
+impl RtArgs {
+    /// The settings these options ask for.
+    pub fn settings(&self) -> artemis_rt::RtSettings {
+        artemis_rt::RtSettings {
+            priority: self.rt_priority.map(i64::from),
+            threads: self.rt_thread.iter().cloned().collect(),
+            lock_memory: self.rt_lock_memory,
+            cpus: self.rt_cpus.clone().map(|c| c.0).unwrap_or_default(),
+        }
+    }
+
+    /// Locks memory and sets the affinity (first thing in `main`); a `--rt-thread` naming none
+    /// of `threads` is a usage error (exit 2). Then `main_thread` / `thread` and `report`.
+    pub fn start(&self, threads: &[&str]) -> artemis_rt::Realtime {
+        let s = self.settings();
+        if let Err(e) = s.check_threads(threads) {
+            clap::Error::raw(clap::error::ErrorKind::ValueValidation, format!("{e}\n")).exit();
+        }
+        artemis_rt::Realtime::start(&s)
+    }
 }
 
 /// The convention's checks for each binary's `tests/cli.rs`: `--help` exits 0 and lists the
@@ -93,5 +133,30 @@ mod tests {
         let none = Both::try_parse_from(["x"]).unwrap();
         assert_eq!(none.bus, BusArgs::default());
         assert_eq!(none.rt.rt_priority, None);
+        assert!(none.rt.settings().is_empty());
+    }
+
+    #[test]
+    fn profile_settings_round_trip_through_the_options() {
+        let s = artemis_rt::RtSettings {
+            priority: Some(75),
+            threads: [("planner".to_owned(), 70)].into(),
+            lock_memory: true,
+            cpus: vec![0, 1],
+        };
+        let mut argv = vec!["x".to_owned()];
+        argv.extend(s.to_args());
+        let a = Both::try_parse_from(argv).unwrap();
+        assert_eq!(a.rt.settings(), s);
+        for (args, option) in [
+            (&["--rt-thread", "planner"][..], "--rt-thread"),
+            (&["--rt-thread", "planner=100"], "--rt-thread"),
+            (&["--rt-cpus", "1-0"], "--rt-cpus"),
+            (&["--rt-cpus", "x"], "--rt-cpus"),
+        ] {
+            let e = Both::try_parse_from(std::iter::once(&"x").chain(args)).unwrap_err();
+            assert_eq!(e.exit_code(), 2);
+            assert!(e.to_string().contains(option), "{e}");
+        }
     }
 }
