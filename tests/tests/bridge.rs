@@ -526,7 +526,7 @@ fn safety_line(up: &Up) -> String {
 #[test]
 #[ignore = "benchmark: prints figures, run by hand"]
 fn bridge_benchmark() {
-    let up = Up::start_with("bridgebench", &[]);
+    let up = Up::start_with("bridgebench", &["--no-realtime"]);
     let s = up.wait_for("balance", Duration::from_secs(120), |s| {
         s.robot
             .as_ref()

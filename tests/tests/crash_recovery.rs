@@ -125,7 +125,15 @@ fn up(tag: &str) -> (Stack, Sup, View) {
     s.spawn(
         "supervisor",
         "artemis",
-        &["--run-dir", &run_dir_s, "up", "--profile", &profile_s],
+        // As every test, on the default scheduler (the profile's SCHED_FIFO is for operators).
+        &[
+            "--run-dir",
+            &run_dir_s,
+            "up",
+            "--no-realtime",
+            "--profile",
+            &profile_s,
+        ],
     );
     let sup = Sup { run_dir };
     let mut v = View::default();

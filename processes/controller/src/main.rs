@@ -55,6 +55,9 @@ use artemis_msgs::{
 struct Args {
     #[command(flatten)]
     bus: artemis_cli::BusArgs,
+    // --rt-priority: the 1 kHz interface; --rt-thread planner=N: the 500 Hz planner.
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
     /// Controller configuration (model, gains, FSM, WBC, operator limits).
     #[arg(long, value_name = "FILE", default_value = "config/controller.toml")]
     config: String,
@@ -219,6 +222,7 @@ fn main() -> ExitCode {
 
 fn run() -> Result<(), String> {
     let args: Args = clap::Parser::parse();
+    let mut rt = args.rt.start(&["planner"]);
     let fault = args.fault();
     let mut config = ControllerConfig::from_file(&args.config).map_err(|e| e.to_string())?;
     if let Some(auto) = args.auto_stand() {
@@ -250,6 +254,9 @@ fn run() -> Result<(), String> {
         None => None,
     };
     let (plan_tx, plan_rx, planner_thread) = spawn_planner(planner)?;
+    rt.main_thread("interface");
+    rt.thread("planner", &planner_thread);
+    rt.report("artemis-controller");
 
     let bus = Bus::open("artemis-controller", &args.bus.bus_config()).map_err(|e| e.to_string())?;
     let err = |e: &dyn std::fmt::Display| e.to_string();

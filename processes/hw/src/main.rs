@@ -25,6 +25,10 @@ struct Args {
     config: String,
     #[command(flatten)]
     bus: artemis_cli::BusArgs,
+    // --rt-priority: the lower chain (main thread); --rt-thread upper=N: the upper chain.
+    // Given any, they replace `[realtime]` of the config.
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
 }
 const TICK: Duration = Duration::from_millis(1);
 
@@ -46,9 +50,14 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus } = clap::Parser::parse();
+    let Args { config, bus, rt } = clap::Parser::parse();
     let iox = bus.bus_config();
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
+    let mut rt = if rt.settings().is_empty() {
+        artemis_rt::Realtime::start(&cfg.realtime.settings())
+    } else {
+        rt.start(&["upper"])
+    };
 
     // Open both ports first (exclusive: a second hw process is refused here), then bring up.
     let mut runners = Vec::new();
@@ -78,12 +87,6 @@ fn main() {
         }
     }
 
-    if cfg.realtime.lock_memory
-        && let Err(w) = artemis_hw::rt::lock_memory()
-    {
-        eprintln!("artemis-hardware: {w}");
-    }
-    let priority = cfg.realtime.priority;
     let bus = IoxBus::open("hardware", &iox).unwrap_or_else(|e| fail(e));
     bus.cleanup_dead_nodes();
     let mut pub_state = bus.publisher::<JointState>().unwrap_or_else(|e| fail(e));
@@ -105,9 +108,6 @@ fn main() {
         std::thread::Builder::new()
             .name("chain-upper".into())
             .spawn(move || {
-                if let Err(w) = artemis_hw::rt::set_thread_fifo(priority) {
-                    eprintln!("artemis-hardware: upper chain: {w}");
-                }
                 let mut st = JointState::default();
                 let mut next = Instant::now();
                 while !stop.load(Ordering::Relaxed) {
@@ -145,9 +145,11 @@ fn main() {
             .unwrap_or_else(|e| fail(format!("cannot start the upper-chain thread: {e}")))
     });
 
-    if let Err(w) = artemis_hw::rt::set_thread_fifo(priority) {
-        eprintln!("artemis-hardware: lower chain: {w}");
+    rt.main_thread("lower chain");
+    if let Some(t) = &upper_thread {
+        rt.thread("upper", t);
     }
+    rt.report("artemis-hardware");
     let mut guard = Guard::new(cfg.defence);
     let mut state = JointState::default();
     let mut tick: u64 = 0;

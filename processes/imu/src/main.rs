@@ -23,6 +23,9 @@ struct Args {
     config: String,
     #[command(flatten)]
     bus: artemis_cli::BusArgs,
+    // --rt-*: the sample loop (the only thread).
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ! {
@@ -31,7 +34,8 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus } = clap::Parser::parse();
+    let Args { config, bus, rt } = clap::Parser::parse();
+    let mut rt = rt.start(&[]);
     let iox = bus.bus_config();
     let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
     let Some(imu_cfg) = cfg.imu else {
@@ -63,6 +67,8 @@ fn main() {
         );
     }
 
+    rt.main_thread("samples");
+    rt.report("artemis-imu");
     let bus = IoxBus::open("imu", &iox).unwrap_or_else(|e| fail(e));
     bus.cleanup_dead_nodes();
     let mut publisher = bus.publisher::<ImuSample>().unwrap_or_else(|e| fail(e));

@@ -230,6 +230,7 @@ fn default_output() -> PathBuf {
 }
 
 fn run(a: Args) -> Result<(), String> {
+    let mut rt = a.rt.start(&[]);
     let config = a.bus.bus_config();
     let output = a.output.clone().unwrap_or_else(default_output);
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -313,12 +314,8 @@ fn run(a: Args) -> Result<(), String> {
         .map_err(|e| format!("cannot start the writer thread: {e}"))?;
     // Only the bus thread: the writer (and its zstd worker) keep the normal scheduler, so the
     // heavy work never preempts anything; reception does not starve behind builds.
-    if let Some(p) = a.rt.rt_priority {
-        match artemis_bus::set_realtime_priority(p) {
-            Ok(()) => eprintln!("artemis-logger: bus thread runs SCHED_FIFO priority {p}"),
-            Err(e) => eprintln!("artemis-logger: {e}; continuing with the normal scheduler"),
-        }
-    }
+    rt.main_thread("bus");
+    rt.report("artemis-logger");
     let mut errs = ReceiveErrors::default();
     while !bus.termination_requested() {
         if let Err(e) = wake.wait_timeout(Duration::from_millis(a.idle_ms)) {

@@ -48,6 +48,9 @@ struct Args {
     /// [default: 10000 with --lockstep, else 500].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000), allow_negative_numbers = true)]
     command_wait_us: Option<u64>,
+    // --rt-*: the check loop (the only thread).
+    #[command(flatten)]
+    rt: artemis_cli::RtArgs,
     /// No self-collision check (only for process tests with a stand-in URDF without collision
     /// links).
     #[arg(long)]
@@ -88,6 +91,9 @@ fn main() -> ExitCode {
 
 fn run() -> Result<(), String> {
     let args: Args = clap::Parser::parse();
+    let mut rt = args.rt.start(&[]);
+    rt.main_thread("checks");
+    rt.report("artemis-safety");
     let config = SafetyConfig::from_file(&args.config, args.lockstep).map_err(|e| e.to_string())?;
     let urdf = args
         .urdf

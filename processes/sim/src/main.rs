@@ -65,7 +65,7 @@ struct Args {
     /// error byte.
     #[arg(long, value_name = "JOINT:TICK:BYTE", value_parser = parse_fault)]
     fault_error_byte: Option<ErrorByteFault>,
-    // --rt-priority: the sim thread.
+    // --rt-*: the sim loop (the only thread).
     #[command(flatten)]
     rt: artemis_cli::RtArgs,
 }
@@ -162,6 +162,7 @@ fn load_config(a: &Args) -> Result<(SimConfig, PathBuf), String> {
 
 fn main() -> ExitCode {
     let args: Args = clap::Parser::parse();
+    let mut rt = args.rt.start(&[]);
     let (cfg, scenes_dir) = match load_config(&args) {
         Ok(c) => c,
         Err(e) => {
@@ -213,13 +214,9 @@ fn main() -> ExitCode {
         }
     };
     runner.set_error_byte_fault(args.fault_error_byte);
-    if let Some(p) = args.rt.rt_priority {
-        // Not fatal: the sim still runs, with overruns counted.
-        match artemis_bus::set_realtime_priority(p) {
-            Ok(()) => eprintln!("artemis-sim: running at SCHED_FIFO priority {p}"),
-            Err(e) => eprintln!("artemis-sim: warning: {e}"),
-        }
-    }
+    // Not fatal when refused: the sim still runs, with overruns counted.
+    rt.main_thread("sim");
+    rt.report("artemis-sim");
     eprintln!(
         "artemis-sim: {} mode, model {}, scene {} ({}, {} static geoms), bus prefix {:?}",
         match cfg.mode {

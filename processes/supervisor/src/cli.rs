@@ -39,9 +39,14 @@ pub enum Command {
         /// ends in `.toml`).
         #[arg(long, value_name = "NAME|PATH", default_value = "sim")]
         profile: String,
-        /// Start every process with its `lockstep_command` (deterministic sim runs).
+        /// Start every process with its `lockstep_command` (deterministic sim runs; the
+        /// profile's `realtime` settings are not applied).
         #[arg(long)]
         lockstep: bool,
+        /// Do not hand the processes the profile's `realtime` settings (SCHED_FIFO, mlockall,
+        /// CPU affinity): every process on the default scheduler.
+        #[arg(long)]
+        no_realtime: bool,
         /// The sim's terrain: a name (<config-dir>/scenes/NAME.toml) or a scene file; must
         /// exist [default: the sim's own, flat].
         #[arg(long, value_name = "NAME|FILE")]
@@ -302,15 +307,17 @@ mod tests {
             Command::Up {
                 profile: "sim".into(),
                 lockstep: false,
+                no_realtime: false,
                 scene: None,
                 quiet: false
             }
         );
         assert_eq!(
-            c("up --quiet --scene boxes --lockstep --profile hw"),
+            c("up --quiet --scene boxes --lockstep --no-realtime --profile hw"),
             Command::Up {
                 profile: "hw".into(),
                 lockstep: true,
+                no_realtime: true,
                 scene: Some("boxes".into()),
                 quiet: true
             }

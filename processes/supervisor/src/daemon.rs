@@ -60,6 +60,9 @@ pub struct DaemonOptions {
     pub run_dir: PathBuf,
     /// Print live status lines to stdout.
     pub live_status: bool,
+    /// Hand each process its profile `realtime` settings (real time only; `up --no-realtime`
+    /// turns it off).
+    pub realtime: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -402,7 +405,9 @@ impl Daemon {
         let run_dir =
             std::path::absolute(&self.opts.run_dir).unwrap_or_else(|_| self.opts.run_dir.clone());
         let p = &mut self.procs[i];
-        let argv = p.spec.argv(lockstep, self.opts.scene.as_deref());
+        let argv = p
+            .spec
+            .argv(lockstep, self.opts.scene.as_deref(), self.opts.realtime);
         let mut log = OpenOptions::new()
             .create(true)
             .append(true)
@@ -682,8 +687,13 @@ impl Daemon {
         false
     }
 
-    /// The status snapshot.
+    /// The status snapshot, with each process's real-time state read from /proc.
     pub fn status(&self) -> Status {
+        self.snapshot(true)
+    }
+
+    /// `observe_rt = false` for the live status line (every loop): no /proc reads.
+    fn snapshot(&self, observe_rt: bool) -> Status {
         Status {
             profile: self.opts.profile.name.clone(),
             lockstep: self.opts.lockstep,
@@ -702,6 +712,12 @@ impl Daemon {
                     state_age_s: now_s(p.since),
                     last_exit: p.last_exit.clone(),
                     log: p.log_path.display().to_string(),
+                    realtime: p
+                        .child
+                        .as_ref()
+                        .filter(|_| observe_rt)
+                        .and_then(|c| artemis_rt::observe(c.id()).ok())
+                        .map(|o| o.summary()),
                 })
                 .collect(),
             safety: self.link.safety(),
@@ -1228,7 +1244,7 @@ impl Daemon {
         if !self.opts.live_status {
             return;
         }
-        let s = self.status();
+        let s = self.snapshot(false);
         let line = status_line(&s);
         if line != self.last_printed
             || now.duration_since(self.last_print) >= Duration::from_secs(5)

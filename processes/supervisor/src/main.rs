@@ -30,6 +30,7 @@ fn main() -> ExitCode {
         Command::Up {
             profile,
             lockstep,
+            no_realtime,
             scene,
             quiet,
         } => {
@@ -38,7 +39,15 @@ fn main() -> ExitCode {
                     usage_error("up", clap::error::ErrorKind::ValueValidation, e)
                 })
             });
-            return up(&profile, lockstep, scene, quiet, run_dir, &config_dir);
+            return up(
+                &profile,
+                lockstep,
+                !no_realtime,
+                scene,
+                quiet,
+                run_dir,
+                &config_dir,
+            );
         }
         Command::Command(c) => {
             let Some(setpoint) = c.setpoint() else {
@@ -167,6 +176,7 @@ fn resolve_scene(scene: &str, config_dir: &std::path::Path) -> Result<String, St
 fn up(
     profile: &str,
     lockstep: bool,
+    realtime: bool,
     scene: Option<String>,
     quiet: bool,
     run_dir: PathBuf,
@@ -206,6 +216,7 @@ fn up(
         scene,
         run_dir,
         live_status: !quiet,
+        realtime,
     };
     match Daemon::new(opts, link).and_then(|d| d.run()) {
         Ok(()) => ExitCode::SUCCESS,

@@ -17,7 +17,10 @@
 //!             max_restart_delay_ms = 5000, restart_window_s = 60 }
 //! stop_signal = "TERM"       # then SIGKILL after stop_timeout_ms
 //! stop_timeout_ms = 3000
+//! realtime = { priority = 80, lock_memory = true, cpus = [1], threads = { planner = 70 } }
 //! ```
+//! `realtime` (optional, `artemis_rt::RtSettings`) is handed to the process as the shared
+//! `--rt-*` options in real time only: never with `up --lockstep` or `up --no-realtime`.
 //! Restart vocabulary follows dora-rs: `never | on-failure | always`, exponential backoff from
 //! `restart_delay_ms` up to `max_restart_delay_ms`, and at most `max_restarts` within
 //! `restart_window_s` (0 = over the whole run).
@@ -180,6 +183,8 @@ struct RawProcess {
     stop_timeout_ms: Option<u64>,
     #[serde(default)]
     env: BTreeMap<String, String>,
+    #[serde(default)]
+    realtime: Option<artemis_rt::RtSettings>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -242,6 +247,8 @@ pub struct ProcessSpec {
     pub stop_timeout: Duration,
     /// Extra environment.
     pub env: BTreeMap<String, String>,
+    /// Real-time settings, passed as `--rt-*` options in real time (not in lockstep).
+    pub realtime: artemis_rt::RtSettings,
 }
 
 impl ProcessSpec {
@@ -253,12 +260,17 @@ impl ProcessSpec {
         }
     }
 
-    /// The command line for the given mode and terrain scene (`up --scene`).
-    pub fn argv(&self, lockstep: bool, scene: Option<&str>) -> Vec<String> {
+    /// The command line for the given mode and terrain scene (`up --scene`), with the
+    /// real-time options when `realtime` (real time, not `--no-realtime`).
+    pub fn argv(&self, lockstep: bool, scene: Option<&str>, realtime: bool) -> Vec<String> {
         let mut argv = self.command_for(lockstep).to_vec();
         if let (Some(opt), Some(scene)) = (&self.scene_option, scene) {
             argv.push(opt.clone());
             argv.push(scene.to_owned());
+        }
+        // Lockstep runs are the tests' and must behave the same for every user: no FIFO there.
+        if realtime && !lockstep {
+            argv.extend(self.realtime.to_args());
         }
         argv
     }
@@ -403,6 +415,10 @@ impl Profile {
                     format!("ready.service {service:?} is not one of {READY_SERVICES:?}"),
                 ));
             }
+            let realtime = rp.realtime.unwrap_or_default();
+            realtime
+                .validate()
+                .map_err(|e| invalid(n, format!("realtime.{e}")))?;
             processes.push(ProcessSpec {
                 name: rp.name,
                 command: rp.command,
@@ -413,6 +429,7 @@ impl Profile {
                 stop_signal,
                 stop_timeout: Duration::from_millis(rp.stop_timeout_ms.unwrap_or(3000)),
                 env: rp.env,
+                realtime,
             });
         }
         Ok(Profile {
@@ -562,6 +579,22 @@ stop_signal = "SIGINT"
         assert_eq!(takes, ["sim"]);
         let hw = Profile::from_file(Path::new(dir).join("hardware.toml")).unwrap();
         assert!(hw.processes.iter().all(|p| p.scene_option.is_none()));
+        // Real-time settings: safety first, then the sim, then the controller's two threads;
+        // the hardware process keeps hw.toml's `[realtime]`.
+        let prio = |p: &Profile, n: &str| p.process(n).unwrap().1.realtime.priority;
+        for p in [&sim, &hw] {
+            assert!(prio(p, "safety") > prio(p, "controller"), "{}", p.name);
+            let c = &p.process("controller").unwrap().1.realtime;
+            assert!(c.threads["planner"] < c.priority.unwrap());
+        }
+        assert!(prio(&sim, "safety") > prio(&sim, "sim"));
+        assert!(hw.process("hardware").unwrap().1.realtime.is_empty());
+        for name in ["sim-logged", "sim-live"] {
+            let p = Profile::from_file(Path::new(dir).join(format!("{name}.toml"))).unwrap();
+            for q in &sim.processes {
+                assert_eq!(p.process(&q.name).unwrap().1.realtime, q.realtime, "{name}");
+            }
+        }
     }
 
     #[test]
@@ -573,13 +606,81 @@ stop_signal = "SIGINT"
         let p = Profile::from_toml_str(&text, "t").unwrap();
         let (a, b) = (&p.processes[0], &p.processes[1]);
         assert_eq!(
-            a.argv(true, Some("/c/boxes.toml")),
+            a.argv(true, Some("/c/boxes.toml"), true),
             ["sleep", "200", "--scene", "/c/boxes.toml"]
         );
-        assert_eq!(a.argv(false, None), ["sleep", "100"]);
-        assert_eq!(b.argv(false, Some("/c/boxes.toml")), b.command);
+        assert_eq!(a.argv(false, None, true), ["sleep", "100"]);
+        assert_eq!(b.argv(false, Some("/c/boxes.toml"), true), b.command);
         let bad = text.replace("scene_option = \"--scene\"", "scene_option = \"scene\"");
         let e = Profile::from_toml_str(&bad, "t").unwrap_err().to_string();
         assert!(e.contains("scene_option") && e.contains("\"a\""), "{e}");
+    }
+
+    #[test]
+    fn realtime_settings_become_options_in_real_time_only() {
+        let text = OK.replace(
+            "stop_signal = \"SIGINT\"",
+            "stop_signal = \"SIGINT\"\nrealtime = { priority = 75, threads = { planner = 70 }, lock_memory = true, cpus = [1] }",
+        );
+        let p = Profile::from_toml_str(&text, "config/launch/t.toml").unwrap();
+        let (a, b) = (&p.processes[0], &p.processes[1]);
+        assert!(a.realtime.is_empty());
+        let rt = [
+            "--rt-priority",
+            "75",
+            "--rt-thread",
+            "planner=70",
+            "--rt-lock-memory",
+            "--rt-cpus",
+            "1",
+        ];
+        assert_eq!(b.argv(false, None, true)[3..], rt);
+        // Not in lockstep, not with `up --no-realtime`.
+        assert_eq!(b.argv(true, None, true), b.command);
+        assert_eq!(b.argv(false, None, false), b.command);
+    }
+
+    #[test]
+    fn bad_realtime_settings_name_the_profile_process_and_field() {
+        let base = OK.replace(
+            "stop_signal = \"SIGINT\"",
+            "stop_signal = \"SIGINT\"\nrealtime = RT",
+        );
+        for (rt, needle) in [
+            (
+                "{ priority = 120 }",
+                "realtime.priority = 120 is not a SCHED_FIFO priority (1..=99)",
+            ),
+            ("{ priority = 0 }", "realtime.priority = 0"),
+            (
+                "{ threads = { planner = 100 } }",
+                "realtime.threads.planner = 100",
+            ),
+            ("{ cpus = [0, 0] }", "realtime.cpus: CPU 0 is listed twice"),
+            ("{ cpus = [-2] }", "realtime.cpus: -2"),
+        ] {
+            let e = Profile::from_toml_str(&base.replace("RT", rt), "config/launch/x.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("config/launch/x.toml")
+                    && e.contains("process \"b\"")
+                    && e.contains(needle),
+                "{rt}: {e}"
+            );
+        }
+        for (rt, needle) in [
+            ("{ priority = \"high\" }", "priority"),
+            ("{ prio = 5 }", "prio"),
+            ("{ lock_memory = 1 }", "lock_memory"),
+        ] {
+            let e = Profile::from_toml_str(&base.replace("RT", rt), "config/launch/x.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("config/launch/x.toml") && e.contains(needle),
+                "{rt}: {e}"
+            );
+        }
     }
 }

@@ -315,36 +315,6 @@ pub fn termination_requested() -> bool {
     TERMINATION.load(std::sync::atomic::Ordering::Relaxed)
 }
 
-/// Errors of [`set_realtime_priority`].
-#[derive(Debug, thiserror::Error)]
-#[error(
-    "cannot switch to SCHED_FIFO priority {priority}: {detail} (needs CAP_SYS_NICE or an rtprio limit)"
-)]
-pub struct RealtimeError {
-    /// The priority asked for.
-    pub priority: i32,
-    /// The OS error.
-    pub detail: String,
-}
-
-/// Runs the calling thread under `SCHED_FIFO` at `priority` (1..=99), for 1 kHz loops that must
-/// not be preempted by builds and logs. Locks nothing and changes nothing on failure.
-pub fn set_realtime_priority(priority: i32) -> Result<(), RealtimeError> {
-    let param = nix::libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: plain syscall on the calling thread with a valid parameter struct.
-    let r = unsafe { nix::libc::sched_setscheduler(0, nix::libc::SCHED_FIFO, &param) };
-    if r == 0 {
-        Ok(())
-    } else {
-        Err(RealtimeError {
-            priority,
-            detail: std::io::Error::last_os_error().to_string(),
-        })
-    }
-}
-
 /// `CLOCK_MONOTONIC` now, ns. The clock every header's `stamp_ns` uses.
 pub fn monotonic_ns() -> u64 {
     let mut ts = std::mem::MaybeUninit::<Timespec>::uninit();

@@ -1,6 +1,5 @@
-//! Real-time set-up: lock memory and raise the calling thread to SCHED_FIFO. Both need
-//! privileges (CAP_IPC_LOCK / CAP_SYS_NICE or an rtprio limit); without them we carry on
-//! and return a warning instead.
+//! `[realtime]` of hw.toml: the hardware process's real-time settings when its launch profile
+//! gives none. Applied by `artemis_rt`, the code every process uses.
 
 use serde::Deserialize;
 
@@ -23,49 +22,17 @@ impl Default for RealtimeConfig {
     }
 }
 
-#[repr(C)]
-struct SchedParam {
-    sched_priority: i32,
-}
-
-const SCHED_FIFO: i32 = 1;
-const MCL_CURRENT: i32 = 1;
-const MCL_FUTURE: i32 = 2;
-
-unsafe extern "C" {
-    fn sched_setscheduler(pid: i32, policy: i32, param: *const SchedParam) -> i32;
-    fn mlockall(flags: i32) -> i32;
-}
-
-/// Lock all current and future pages. `Err` carries the warning to print.
-pub fn lock_memory() -> Result<(), String> {
-    // SAFETY: mlockall takes flags only and touches no Rust memory.
-    if unsafe { mlockall(MCL_CURRENT | MCL_FUTURE) } == 0 {
-        Ok(())
-    } else {
-        Err(format!(
-            "warning: memory not locked ({}); page faults may delay ticks. Grant CAP_IPC_LOCK or raise `ulimit -l`",
-            std::io::Error::last_os_error()
-        ))
-    }
-}
-
-/// Put the calling thread under SCHED_FIFO at `priority`. `Err` carries the warning to print.
-pub fn set_thread_fifo(priority: i32) -> Result<(), String> {
-    if priority <= 0 {
-        return Ok(());
-    }
-    let p = SchedParam {
-        sched_priority: priority.min(99),
-    };
-    // SAFETY: pid 0 is the calling thread; `p` outlives the call.
-    if unsafe { sched_setscheduler(0, SCHED_FIFO, &p) } == 0 {
-        Ok(())
-    } else {
-        Err(format!(
-            "warning: SCHED_FIFO priority {priority} refused ({}); running with the default scheduler. Grant CAP_SYS_NICE or an rtprio limit",
-            std::io::Error::last_os_error()
-        ))
+impl RealtimeConfig {
+    /// The same priority for both chain threads: the lower chain runs on the main thread,
+    /// the upper chain on thread `upper`.
+    pub fn settings(&self) -> artemis_rt::RtSettings {
+        let p = (self.priority > 0).then_some(i64::from(self.priority));
+        artemis_rt::RtSettings {
+            priority: p,
+            threads: p.map(|p| ("upper".to_owned(), p)).into_iter().collect(),
+            lock_memory: self.lock_memory,
+            cpus: Vec::new(),
+        }
     }
 }
 
@@ -74,22 +41,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn priority_zero_is_a_no_op_and_failures_are_warnings() {
-        assert_eq!(set_thread_fifo(0), Ok(()));
-        // Either permitted (root) or a warning; never a panic or an abort.
-        if let Err(w) = set_thread_fifo(10) {
-            assert!(w.starts_with("warning: SCHED_FIFO"), "{w}");
-        } else {
-            // Restore the default scheduler for the rest of the test thread.
-            #[repr(C)]
-            struct P {
-                p: i32,
-            }
-            unsafe extern "C" {
-                fn sched_setscheduler(pid: i32, policy: i32, param: *const P) -> i32;
-            }
-            // SAFETY: as above; SCHED_OTHER = 0 with priority 0.
-            unsafe { sched_setscheduler(0, 0, &P { p: 0 }) };
+    fn both_chain_threads_get_the_priority_and_zero_means_none() {
+        let s = RealtimeConfig::default().settings();
+        assert_eq!(s.priority, Some(80));
+        assert_eq!(s.threads.get("upper"), Some(&80));
+        assert!(s.lock_memory && s.validate().is_ok());
+        let off = RealtimeConfig {
+            lock_memory: false,
+            priority: 0,
         }
+        .settings();
+        assert!(off.is_empty());
     }
 }

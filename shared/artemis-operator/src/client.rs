@@ -62,6 +62,11 @@ pub fn format_status(s: &Status) -> String {
             p.last_exit.as_deref().unwrap_or("-")
         );
     }
+    for p in &s.processes {
+        if let Some(rt) = &p.realtime {
+            out += &format!("real-time {}: {rt}\n", p.name);
+        }
+    }
     if let Some(m) = &s.sim {
         out += &format!("sim: {}\n", format_sim(m));
     }

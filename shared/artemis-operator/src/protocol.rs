@@ -289,6 +289,10 @@ pub struct ProcessStatus {
     pub last_exit: Option<String>,
     /// Log file (stdout and stderr).
     pub log: String,
+    /// Its real-time state as the kernel shows it (scheduling of each thread, locked memory,
+    /// CPUs; `artemis_rt::Observed::summary`), while it has a process.
+    #[serde(default)]
+    pub realtime: Option<String>,
 }
 
 /// Safety status summary.

@@ -9,7 +9,7 @@ use artemis_msgs::SimPush;
 
 fn probe(prefix: &str, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_artemis-bus-probe"))
-        .args(["--prefix", prefix, "push"])
+        .args(["--bus-prefix", prefix, "push"])
         .args(args)
         .output()
         .unwrap()
@@ -23,7 +23,7 @@ fn push_subcommand_sends_one_sim_push() {
     // Receive while the probe is alive: a publisher's samples go with it.
     let child = Command::new(env!("CARGO_BIN_EXE_artemis-bus-probe"))
         .args([
-            "--prefix",
+            "--bus-prefix",
             &cfg.prefix,
             "push",
             "body",
@@ -51,15 +51,17 @@ fn push_subcommand_sends_one_sim_push() {
     assert_eq!(p.check(), Ok(()));
     assert_eq!(p.header.seq, 1);
 
-    for bad in [
-        ["body", "nan", "0", "0", "0.1"],
-        ["body", "1e5", "0", "0", "0.1"],
-        ["body", "10", "0", "0", "-1"],
-        ["body", "x", "0", "0", "0.1"],
+    for (bad, names) in [
+        (["body", "nan", "0", "0", "0.1"], "push: "),
+        (["body", "1e5", "0", "0", "0.1"], "push: "),
+        (["body", "10", "0", "0", "-1"], "push: "),
+        (["body", "x", "0", "0", "0.1"], "<FX>"),
     ] {
+        // A usage error, as every bad value on an ARTEMIS command line.
         let out = probe(&cfg.prefix, &bad);
-        assert_eq!(out.status.code(), Some(64), "{bad:?}: {out:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("push"));
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(names), "{bad:?}: {err}");
     }
     std::thread::sleep(Duration::from_millis(50));
     assert!(sub.receive().unwrap().is_none(), "a refused push was sent");

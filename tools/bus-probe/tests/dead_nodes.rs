@@ -10,7 +10,7 @@ use artemis_msgs::JointCommand;
 fn spawn_publisher(prefix: &str) -> Child {
     Command::new(env!("CARGO_BIN_EXE_artemis-bus-probe"))
         .args([
-            "--prefix",
+            "--bus-prefix",
             prefix,
             "pub",
             "joint_command",
