@@ -152,6 +152,9 @@ fn run() -> Result<(), String> {
                 Duration::from_micros(500)
             });
     const MAX_CONSECUTIVE_MISSES: u32 = 3;
+    // Waits shorter than this (real time) poll; longer ones (lockstep) sleep on the event.
+    const EVENT_WAIT_FROM: Duration = Duration::from_millis(2);
+    const COMMAND_POLL: Duration = Duration::from_micros(50);
     let mut misses = 0u32;
     let mut last_source: Option<u64> = None;
 
@@ -225,10 +228,18 @@ fn run() -> Result<(), String> {
                 let k = js.header.seq;
                 let deadline = std::time::Instant::now() + command_wait;
                 while last_source.is_some_and(|s| s < k) {
-                    if cmd_wakeup.wait_until(deadline).unwrap_or(0) == 0
-                        && std::time::Instant::now() >= deadline
-                    {
+                    let now = std::time::Instant::now();
+                    if now >= deadline {
                         break;
+                    }
+                    if command_wait < EVENT_WAIT_FROM {
+                        // iceoryx2's listener times out through the socket's SO_RCVTIMEO, in
+                        // jiffies: a 500 µs wait slept 4-8 ms on a HZ=250 kernel, so a dead
+                        // controller stalled safety by ~21 ms (docs/BENCHMARKS.md "Halt
+                        // latency in real time"). A sleep is an hrtimer: poll in short sleeps.
+                        std::thread::sleep((deadline - now).min(COMMAND_POLL));
+                    } else {
+                        let _ = cmd_wakeup.wait_until(deadline);
                     }
                     drain_commands(
                         &mut cmd_sub,
