@@ -402,7 +402,9 @@ fn losing_one_chain_damps_the_other_while_commands_stay_fresh() {
         assert_eq!(code, 1, "{err}");
         assert!(
             err.contains(&format!("artemis-hardware: {lost} chain lost: "))
-                && err.contains(&format!("{kept} chain damped, 10 of 10 actuators confirmed")),
+                && err.contains(&format!(
+                    "{kept} chain damped, 10 of 10 actuators confirmed"
+                )),
             "{err}"
         );
         // Still in damping after the process is gone (the actuators hold the last mode).

@@ -13,7 +13,7 @@
 mod stats;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::{Child, Command, ExitCode};
 use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, BusConfig, Subscriber};
@@ -28,13 +28,24 @@ use stats::Trial;
 #[command(name = "artemis-halt-latency", version, args_override_self = true)]
 struct Args {
     /// Controller SIGKILLs.
-    #[arg(long, value_name = "N", default_value_t = 50, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 50,
+        allow_negative_numbers = true
+    )]
     kills: u32,
     /// Controller SIGSTOPs.
-    #[arg(long, value_name = "N", default_value_t = 50, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 50,
+        allow_negative_numbers = true
+    )]
     stops: u32,
-    /// Launch profile (config/launch/NAME.toml); it must have `sim` and `controller`.
-    #[arg(long, value_name = "NAME", default_value = "sim")]
+    /// Launch profile: a name (config/launch/NAME.toml) or a file; it must have `sim` and
+    /// `controller`.
+    #[arg(long, value_name = "NAME|FILE", default_value = "sim")]
     profile: String,
     /// Start the profile with `up --no-realtime` (every process on the default scheduler).
     #[arg(long)]
@@ -44,10 +55,20 @@ struct Args {
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
     /// Pause after each re-arm before the next trial, ms.
-    #[arg(long, value_name = "MS", default_value_t = 1500, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 1500,
+        allow_negative_numbers = true
+    )]
     settle_ms: u64,
     /// The latency goal the summary counts against, ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 5.0,
+        allow_negative_numbers = true
+    )]
     within_ms: f64,
 }
 
@@ -78,14 +99,17 @@ impl View {
         })
     }
 
-    /// Drains every queue; returns the first ground truth that shows damping, if any.
+    /// Drains every queue; returns the first ground truth after the newest command that shows
+    /// damping, if any (one stamped before it belongs to an earlier halt).
     fn pump(&mut self) -> Option<SimGroundTruth> {
         while let Ok(Some(c)) = self.cmd.receive() {
             self.last_cmd = Some(c);
         }
+        let after = self.last_cmd.map_or(0, |c| c.header.stamp_ns);
         let mut damping = None;
         while let Ok(Some(g)) = self.gt.receive() {
             if damping.is_none()
+                && g.header.stamp_ns > after
                 && matches!(
                     g.applied_mode(),
                     Ok(AppliedMode::SafetyDamping | AppliedMode::FallbackDamping)
@@ -93,9 +117,26 @@ impl View {
             {
                 damping = Some(g);
             }
+            if std::env::var_os("HALT_DEBUG").is_some() {
+                eprintln!(
+                    "gt seq {} applied {:?} age {} stamp {}",
+                    g.header.seq,
+                    g.applied_mode(),
+                    g.command_age_ticks,
+                    g.header.stamp_ns
+                );
+            }
             self.last_gt = Some(g);
         }
         while let Ok(Some(s)) = self.safety.receive() {
+            if std::env::var_os("HALT_DEBUG").is_some() {
+                eprintln!(
+                    "safety tick {} state {:?} stamp {}",
+                    s.tick,
+                    s.state(),
+                    s.header.stamp_ns
+                );
+            }
             self.last_safety = Some(s);
         }
         while let Ok(Some(c)) = self.ctl.receive() {
@@ -185,19 +226,55 @@ fn loadavg() -> String {
 
 /// One signal, timed; then the controller is brought back and the robot re-armed.
 fn trial(set: &Set, v: &mut View, signal: &'static str, settle: Duration) -> Result<Trial, String> {
-    wait_until(v, Duration::from_secs(20), "an armed robot", View::armed)?;
+    // Something else may have tripped safety since (a loaded machine): re-arm first. Then
+    // 200 ms without damping, so the halt measured is the one this signal causes.
+    let mut quiet = false;
+    for _ in 0..5 {
+        if wait_until(v, Duration::from_secs(2), "an armed robot", View::armed).is_err() {
+            rearm(set, v, settle)?;
+        }
+        let t0 = Instant::now();
+        quiet = true;
+        while t0.elapsed() < Duration::from_millis(200) {
+            quiet &= v.pump().is_none();
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if quiet {
+            break;
+        }
+    }
+    if !quiet {
+        return Err("the robot does not stay armed for 200 ms".into());
+    }
     v.pump();
-    set.cli(&["kill", "controller", "--signal", signal])?;
+    // Not waited for here: `artemis kill` answers after the exit and the node clean-up, and
+    // the bus queues are read meanwhile.
+    let mut kill = Command::new(&set.artemis)
+        .arg("--run-dir")
+        .arg(&set.run_dir)
+        .args(["kill", "controller", "--signal", signal])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .map_err(|e| format!("cannot run {}: {e}", set.artemis.display()))?;
     let t0 = Instant::now();
     let damping = loop {
         if let Some(g) = v.pump() {
             break g;
         }
         if t0.elapsed() > Duration::from_secs(3) {
+            let _ = kill.wait();
             return Err(format!("SIG{signal}: no damping in the sim within 3 s"));
         }
         std::thread::sleep(Duration::from_micros(200));
     };
+    match kill.wait() {
+        Ok(st) if st.success() => {}
+        other => {
+            return Err(format!(
+                "artemis kill controller --signal {signal}: {other:?}"
+            ));
+        }
+    }
     // A command in flight when the damping was seen is still the controller's last one.
     v.pump();
     let last = v.last_cmd.ok_or("no command was ever seen")?;
@@ -216,28 +293,50 @@ fn trial(set: &Set, v: &mut View, signal: &'static str, settle: Duration) -> Res
         .last_safety
         .map(|s| s.reason().to_owned())
         .unwrap_or_default();
+    let trip = v.last_safety.map_or(0, |s| s.trip_tick);
     println!(
-        "SIG{signal:<4} {:6.2} ms {:3} ticks  damping by {:<8}  {reason}",
+        "SIG{signal:<4} {:6.2} ms {:3} ticks  damping by {:<8}  last command for tick {}, \
+         damping at tick {} (sim's command age {}), safety tripped at tick {trip}: {reason}",
         trial.latency_ms,
         trial.ticks,
         if trial.by_safety { "safety" } else { "the sim" },
+        last.source_seq,
+        damping.header.seq - 1,
+        damping.command_age_ticks,
     );
     match signal {
         "KILL" => set.cli(&["restart", "controller"]).map(drop)?,
-        _ => set.cli(&["kill", "controller", "--signal", "CONT"]).map(drop)?,
+        _ => set
+            .cli(&["kill", "controller", "--signal", "CONT"])
+            .map(drop)?,
     }
+    rearm(set, v, settle).map_err(|e| format!("after SIG{signal}: {e}"))?;
+    Ok(trial)
+}
+
+/// Re-arms (a few tries: safety refuses while the cause is still there) and lets it settle.
+fn rearm(set: &Set, v: &mut View, settle: Duration) -> Result<(), String> {
     let mut rearmed = Err(String::new());
     for _ in 0..10 {
         rearmed = set.cli(&["rearm"]);
-        if rearmed.is_ok() {
-            break;
+        match &rearmed {
+            Ok(_) => break,
+            // Limbs left touching (or on the floor): back to the keyframe, as an operator would.
+            Err(e) if e.contains("artemis reset") => {
+                set.cli(&["reset"])?;
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(300)),
         }
-        std::thread::sleep(Duration::from_millis(300));
     }
-    rearmed.map_err(|e| format!("re-arm after SIG{signal}: {e}"))?;
-    wait_until(v, Duration::from_secs(20), "the re-armed robot", View::armed)?;
+    rearmed.map_err(|e| format!("re-arm: {e}"))?;
+    wait_until(
+        v,
+        Duration::from_secs(20),
+        "the re-armed robot",
+        View::armed,
+    )?;
     std::thread::sleep(settle);
-    Ok(trial)
+    Ok(())
 }
 
 fn run(a: &Args) -> Result<(), String> {
@@ -247,7 +346,12 @@ fn run(a: &Args) -> Result<(), String> {
         None => exe.parent().ok_or("no binary folder")?.to_owned(),
     };
     let artemis = bin_dir.join("artemis");
-    let src = Path::new("config/launch").join(format!("{}.toml", a.profile));
+    // A name, or a file as `artemis up --profile` takes it.
+    let src = if a.profile.contains('/') || a.profile.ends_with(".toml") {
+        PathBuf::from(&a.profile)
+    } else {
+        Path::new("config/launch").join(format!("{}.toml", a.profile))
+    };
     let text = std::fs::read_to_string(&src).map_err(|e| {
         format!(
             "--profile {}: cannot read {} ({e}); run from the repository root",
@@ -286,8 +390,13 @@ fn run(a: &Args) -> Result<(), String> {
     let bus = Bus::open_recorder("halt_latency", &BusConfig::with_prefix(&prefix))
         .map_err(|e| e.to_string())?;
     let mut v = View::new(&bus)?;
-    wait_until(&mut v, Duration::from_secs(90), "the process set standing", View::armed)
-        .map_err(|e| format!("{e} (logs in {})", run_dir.display()))?;
+    wait_until(
+        &mut v,
+        Duration::from_secs(90),
+        "the process set standing",
+        View::armed,
+    )
+    .map_err(|e| format!("{e} (logs in {})", run_dir.display()))?;
     set.cli(&["gantry", "on"])?;
     std::thread::sleep(Duration::from_millis(a.settle_ms));
     let status = set.cli(&["status"])?;
@@ -319,14 +428,20 @@ fn run(a: &Args) -> Result<(), String> {
     }
     println!("load average {} at the end", loadavg());
     for signal in ["KILL", "STOP"] {
-        let of: Vec<Trial> = trials.iter().copied().filter(|t| t.signal == signal).collect();
+        let of: Vec<Trial> = trials
+            .iter()
+            .copied()
+            .filter(|t| t.signal == signal)
+            .collect();
         if !of.is_empty() {
             println!("SIG{signal}: {}", stats::summary(&of, a.within_ms));
         }
     }
     println!("all: {}", stats::summary(&trials, a.within_ms));
     drop(set);
-    let _ = std::fs::remove_dir_all(&run_dir);
+    if std::env::var_os("HALT_DEBUG").is_none() {
+        let _ = std::fs::remove_dir_all(&run_dir);
+    }
     Ok(())
 }
 

@@ -67,7 +67,10 @@ mod tests {
             by_safety,
         };
         let s = summary(&[t(6.5, 7, true), t(4.0, 5, true), t(20.0, 21, false)], 5.0);
-        assert!(s.starts_with("n 3 | ms min 4.00 median 6.50 p95 20.00 max 20.00"), "{s}");
+        assert!(
+            s.starts_with("n 3 | ms min 4.00 median 6.50 p95 20.00 max 20.00"),
+            "{s}"
+        );
         assert!(s.contains("within 5 ms 1/3"), "{s}");
         assert!(s.contains("ticks min 5 median 7 p95 21 max 21"), "{s}");
         assert!(s.contains("by safety 2, by the sim's fallback 1"), "{s}");

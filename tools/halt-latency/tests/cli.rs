@@ -10,7 +10,15 @@ fn help_exits_0_and_lists_the_options() {
     check::help_lists(
         EXE,
         &["--help"],
-        &["--kills", "--stops", "--profile", "--no-realtime", "--bin-dir", "--settle-ms", "--within-ms"],
+        &[
+            "--kills",
+            "--stops",
+            "--profile",
+            "--no-realtime",
+            "--bin-dir",
+            "--settle-ms",
+            "--within-ms",
+        ],
     );
 }
 
