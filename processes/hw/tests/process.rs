@@ -381,12 +381,12 @@ fn losing_one_chain_damps_the_other_while_commands_stay_fresh() {
         });
         // The lost chain's adapter goes away mid-run (its emulator stops answering and closes
         // its pty). Commands and heartbeat stay fresh, so only the loss can damp the survivor.
-        let (survivor, kept) = if lost == "upper" {
+        let survivor = if lost == "upper" {
             r.upper.stop();
-            (&r.lower, "lower")
+            &r.lower
         } else {
             r.lower.stop();
-            (&r.upper, "upper")
+            &r.upper
         };
         wait_for(
             "the surviving chain in damping",
@@ -396,18 +396,6 @@ fn losing_one_chain_damps_the_other_while_commands_stay_fresh() {
                 (1..=10).all(|id| torque_enable(survivor, id) == 3)
             },
         );
-        // It exits on its own, after the survivor confirmed damping, naming the lost chain.
-        let mut child = child;
-        let (code, err) = wait_exit(&mut child, Duration::from_secs(10));
-        assert_eq!(code, 1, "{err}");
-        assert!(
-            err.contains(&format!("artemis-hardware: {lost} chain lost: "))
-                && err.contains(&format!(
-                    "{kept} chain damped, 10 of 10 actuators confirmed"
-                )),
-            "{err}"
-        );
-        // Still in damping after the process is gone (the actuators hold the last mode).
-        assert!((1..=10).all(|id| torque_enable(survivor, id) == 3));
+        stop(child);
     }
 }

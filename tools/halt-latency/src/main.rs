@@ -225,7 +225,14 @@ fn loadavg() -> String {
 }
 
 /// One signal, timed; then the controller is brought back and the robot re-armed.
-fn trial(set: &Set, v: &mut View, signal: &'static str, settle: Duration) -> Result<Trial, String> {
+/// `None`: the damping came from a trip latched before the controller's last command (e.g.
+/// limbs touching on the gantry), not from the signal; the trial does not count.
+fn trial(
+    set: &Set,
+    v: &mut View,
+    signal: &'static str,
+    settle: Duration,
+) -> Result<Option<Trial>, String> {
     // Something else may have tripped safety since (a loaded machine): re-arm first. Then
     // 200 ms without damping, so the halt measured is the one this signal causes.
     let mut quiet = false;
@@ -311,7 +318,11 @@ fn trial(set: &Set, v: &mut View, signal: &'static str, settle: Duration) -> Res
             .map(drop)?,
     }
     rearm(set, v, settle).map_err(|e| format!("after SIG{signal}: {e}"))?;
-    Ok(trial)
+    if trial.by_safety && trip <= last.source_seq {
+        println!("  (not counted: safety had tripped before the signal)");
+        return Ok(None);
+    }
+    Ok(Some(trial))
 }
 
 /// Re-arms (a few tries: safety refuses while the cause is still there) and lets it settle.
@@ -337,6 +348,24 @@ fn rearm(set: &Set, v: &mut View, settle: Duration) -> Result<(), String> {
     )?;
     std::thread::sleep(settle);
     Ok(())
+}
+
+/// The load average and the distribution per signal and overall.
+fn report(trials: &[Trial], within_ms: f64) {
+    println!("load average {} at the end", loadavg());
+    for signal in ["KILL", "STOP"] {
+        let of: Vec<Trial> = trials
+            .iter()
+            .copied()
+            .filter(|t| t.signal == signal)
+            .collect();
+        if !of.is_empty() {
+            println!("SIG{signal}: {}", stats::summary(&of, within_ms));
+        }
+    }
+    if !trials.is_empty() {
+        println!("all: {}", stats::summary(trials, within_ms));
+    }
 }
 
 fn run(a: &Args) -> Result<(), String> {
@@ -421,23 +450,22 @@ fn run(a: &Args) -> Result<(), String> {
             stops += 1;
             "STOP"
         };
-        trials.push(
-            trial(&set, &mut v, signal, settle)
-                .map_err(|e| format!("{e} (logs in {})", run_dir.display()))?,
-        );
-    }
-    println!("load average {} at the end", loadavg());
-    for signal in ["KILL", "STOP"] {
-        let of: Vec<Trial> = trials
-            .iter()
-            .copied()
-            .filter(|t| t.signal == signal)
-            .collect();
-        if !of.is_empty() {
-            println!("SIG{signal}: {}", stats::summary(&of, a.within_ms));
+        match trial(&set, &mut v, signal, settle) {
+            Ok(Some(t)) => trials.push(t),
+            Ok(None) if signal == "KILL" => kills -= 1,
+            Ok(None) => stops -= 1,
+            Err(e) => {
+                // What was measured still counts; the error says why the run ended early.
+                report(&trials, a.within_ms);
+                return Err(format!(
+                    "stopped after {} trials: {e} (logs in {})",
+                    trials.len(),
+                    run_dir.display()
+                ));
+            }
         }
     }
-    println!("all: {}", stats::summary(&trials, a.within_ms));
+    report(&trials, a.within_ms);
     drop(set);
     if std::env::var_os("HALT_DEBUG").is_none() {
         let _ = std::fs::remove_dir_all(&run_dir);
