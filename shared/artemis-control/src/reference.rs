@@ -65,16 +65,31 @@ impl JointReferences {
         }
     }
 
-    /// Restarts the references at `q`, `dq`.
+    /// Restarts the references at `q`, `dq`. A non-finite measurement (a bad sample at the
+    /// switch) starts that joint at rest inside its limits instead: copied in, a NaN would stay
+    /// in the reference for the whole behaviour (artemis-fuzz found one entering RUN).
     pub fn start(&mut self, q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS]) {
-        self.q_des = *q;
-        self.dq_des = *dq;
+        for k in 0..N_JOINTS {
+            self.q_des[k] = if q[k].is_finite() {
+                q[k]
+            } else {
+                0.0f64.clamp(self.lower[k], self.upper[k])
+            };
+            self.dq_des[k] = if dq[k].is_finite() { dq[k] } else { 0.0 };
+        }
     }
 
     /// One step of length `dt` with the joint part of the QP's `q̈` (`qdd[6..]`).
     pub fn integrate(&mut self, qdd: &[f64], q: &[f64; N_JOINTS], dq: &[f64; N_JOINTS], dt: f64) {
         let leak = (self.leak * dt).min(1.0);
+        if !(dt.is_finite() && qdd[6..6 + N_JOINTS].iter().all(|a| a.is_finite())) {
+            return;
+        }
         for k in 0..N_JOINTS {
+            if !(q[k].is_finite() && dq[k].is_finite()) {
+                // Hold this joint's reference through a bad sample.
+                continue;
+            }
             let a = qdd[6 + k];
             self.dq_des[k] += a * dt;
             self.dq_des[k] += (dq[k] - self.dq_des[k]) * leak;
@@ -108,5 +123,31 @@ mod tests {
         assert_eq!(r.dq_des[3], model.velocity_limits[3]);
         assert_eq!(r.dq_des[8], -model.velocity_limits[8]);
         assert!(r.dq_des[3] > 0.0 && r.dq_des[0] == 0.0);
+    }
+
+    #[test]
+    fn a_non_finite_sample_never_enters_the_references() {
+        let model = artemis_model::load_default().unwrap();
+        let mut r = JointReferences::new(&model, 10.0, 0.2);
+        let mut q = [0.5; N_JOINTS];
+        let mut dq = [0.1; N_JOINTS];
+        q[2] = f64::NAN;
+        dq[3] = f64::INFINITY;
+        r.start(&q, &dq);
+        let finite = |r: &JointReferences| r.q_des.iter().chain(&r.dq_des).all(|x| x.is_finite());
+        assert!(finite(&r), "{:?} {:?}", r.q_des, r.dq_des);
+        // A bad sample mid-behaviour holds that joint; a NaN q̈ holds all.
+        let mut qdd = vec![1.0; 6 + N_JOINTS];
+        r.integrate(&qdd, &q, &dq, 0.002);
+        assert!(finite(&r));
+        qdd[6 + 5] = f64::NAN;
+        r.integrate(&qdd, &[0.5; N_JOINTS], &[0.1; N_JOINTS], 0.002);
+        assert!(finite(&r));
+        // Finite again: the references track the measurement.
+        qdd[6 + 5] = 0.0;
+        for _ in 0..500 {
+            r.integrate(&qdd, &[0.5; N_JOINTS], &[0.0; N_JOINTS], 0.002);
+        }
+        assert!((r.q_des[2] - 0.5).abs() < 0.2, "{}", r.q_des[2]);
     }
 }
