@@ -267,6 +267,28 @@ pub fn cleanup_dead_nodes(config: &BusConfig) -> Result<CleanupReport, BusConfig
     Ok(report)
 }
 
+/// Removes what iceoryx2 keeps of a bus (prefix and root) once none of its nodes is left: the
+/// per-bus node counter (`<prefix>…node.<version>.global_mgmt` in /dev/shm), which iceoryx2
+/// creates with the first node and never removes. With a fresh prefix per test run they pile
+/// up (thousands seen in /dev/shm). Returns whether it was there. Does nothing while any node,
+/// alive or dead, is registered.
+///
+/// Only for a bus this process owns, e.g. a test's [`BusConfig::unique_for_test`] prefix: a
+/// process opening a node on it at this moment could find its counter gone.
+pub fn remove_empty_bus(config: &BusConfig) -> Result<bool, BusConfigError> {
+    let cfg = config.iceoryx_config()?;
+    let c = census(&cfg);
+    if !c.alive.is_empty() || !c.dead.is_empty() || c.other > 0 {
+        return Ok(false);
+    }
+    // SAFETY: no node is registered on this bus, and the caller owns it (no process is about
+    // to open one), which is what iceoryx2 requires of this removal.
+    Ok(
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
+            .unwrap_or(false),
+    )
+}
+
 fn census(cfg: &iceoryx2::config::Config) -> NodeCensus {
     use iceoryx2::node::NodeView;
     let mut c = NodeCensus::default();

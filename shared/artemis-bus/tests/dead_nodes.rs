@@ -60,3 +60,37 @@ fn killed_publishers_are_cleaned_up_and_replaced_repeatedly() {
         while sub.receive().unwrap().is_some() {}
     }
 }
+
+/// The bus's entries in /dev/shm.
+fn shm_entries(prefix: &str) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(prefix))
+        .collect()
+}
+
+#[test]
+fn an_empty_bus_leaves_nothing_in_dev_shm_once_removed() {
+    let cfg = BusConfig::unique_for_test("empty");
+    let bus = Bus::open("observer", &cfg).unwrap();
+    let publisher = bus.publisher::<JointCommand>().unwrap();
+    assert!(!shm_entries(&cfg.prefix).is_empty());
+    // Not while a node is registered.
+    assert!(!artemis_bus::remove_empty_bus(&cfg).unwrap());
+    drop(publisher);
+    drop(bus);
+    // iceoryx2 keeps its node counter for the prefix after the last node has gone.
+    let left = shm_entries(&cfg.prefix);
+    assert!(
+        left.len() == 1 && left[0].ends_with(".global_mgmt"),
+        "{left:?}"
+    );
+    assert!(artemis_bus::remove_empty_bus(&cfg).unwrap());
+    assert_eq!(shm_entries(&cfg.prefix), Vec::<String>::new());
+    // A bus opened again on the prefix works.
+    let bus = Bus::open("observer", &cfg).unwrap();
+    drop(bus);
+    assert!(artemis_bus::remove_empty_bus(&cfg).unwrap());
+}
