@@ -13,7 +13,7 @@
 //!
 //! Usage: `artemis-controller [--config config/controller.toml] [--lockstep] [--no-auto-stand]
 //! [--export-qp FILE [--export-qp-every K] [--export-qp-max N]]
-//! [--fault-nan-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD]
+//! [--fault-nan-after-tick N] [--fault-garbage-after-tick N] [--fault-posture|--fault-velocity-step JOINT:TICK:RAD]
 //! [--fault-oscillation JOINT:TICK:AMP:HZ]`
 //!
 //! `--export-qp FILE` writes every whole-body QP the planner solves (every K-th with
@@ -26,7 +26,10 @@
 //! (about 28 kB per QP, 0.5 GB for a 40 s run).
 //!
 //! `--fault-nan-after-tick N` is fault injection for tests: from joint-state tick N on, every
-//! command carries a NaN feed-forward torque, as a broken controller would. The other
+//! command carries a NaN feed-forward torque, as a broken controller would.
+//! `--fault-garbage-after-tick N` fills every command's payload (references, gains, mode byte)
+//! with pseudo-random bits from tick N on, keeping its header and source seq: a corrupted but
+//! live controller (tools/fault-matrix). The other
 //! `--fault-*` flags exercise the safety checks (tests/tests/safety_checks.rs): ramp
 //! one joint into a self-colliding posture, step it (velocity spike) or oscillate it.
 
@@ -86,6 +89,14 @@ struct Args {
         allow_negative_numbers = true
     )]
     fault_nan_after_tick: Option<u64>,
+    /// Test fault: from joint-state tick N on, every command's payload is pseudo-random bits.
+    #[arg(
+        long,
+        value_name = "N",
+        help_heading = "Fault injection (tests)",
+        allow_negative_numbers = true
+    )]
+    fault_garbage_after_tick: Option<u64>,
     /// Test fault: from tick TICK, ramp JOINT's q_des to RAD (rad) at 1 rad/s.
     #[arg(long, value_name = "JOINT:TICK:RAD", group = "fault", value_parser = posture_fault,
           allow_hyphen_values = true, help_heading = "Fault injection (tests)")]
@@ -118,6 +129,30 @@ impl Args {
             .or(self.fault_velocity_step)
             .or(self.fault_oscillation)
     }
+}
+
+/// Overwrites the payload of `cmd` (not its header or source seq) with xorshift bits seeded by
+/// `seed`: deterministic garbage, different every tick.
+fn fill_garbage(cmd: &mut JointCommand, seed: u64) {
+    let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for a in [
+        &mut cmd.q_des,
+        &mut cmd.dq_des,
+        &mut cmd.tau_ff,
+        &mut cmd.kp,
+        &mut cmd.kd,
+    ] {
+        for v in a.iter_mut() {
+            *v = f64::from_bits(next());
+        }
+    }
+    cmd.mode = next() as u8;
 }
 
 /// Test-only command faults for the safety checks (`--fault-posture`,
@@ -380,6 +415,12 @@ fn run() -> Result<(), String> {
         {
             cmd.tau_ff[0] = f64::NAN;
         }
+        if args
+            .fault_garbage_after_tick
+            .is_some_and(|n| js.header.seq >= n)
+        {
+            fill_garbage(&mut cmd, js.header.seq);
+        }
         if let Some(f) = &fault
             && out.mode == artemis_msgs::CommandMode::Command
         {
@@ -508,5 +549,33 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
             status.com_position = [0.0; 3];
             status.com_target = [0.0; 3];
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(a: &[f64]) -> Vec<u64> {
+        a.iter().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn garbage_replaces_the_payload_every_tick_and_keeps_header_and_source_seq() {
+        let mut a = JointCommand::default();
+        a.header.seq = 7;
+        a.source_seq = 42;
+        let mut b = a;
+        fill_garbage(&mut a, 1000);
+        fill_garbage(&mut b, 1001);
+        assert_eq!((a.header.seq, a.source_seq), (7, 42));
+        let zero = bits(&[0.0; artemis_msgs::N_JOINTS]);
+        for (x, y) in [(&a.q_des, &b.q_des), (&a.kp, &b.kp), (&a.kd, &b.kd)] {
+            assert_ne!(bits(x), zero);
+            assert_ne!(bits(x), bits(y), "the same garbage on two ticks");
+        }
+        let mut c = JointCommand::default();
+        fill_garbage(&mut c, 1000);
+        assert_eq!(bits(&c.tau_ff), bits(&a.tau_ff), "not deterministic");
     }
 }
