@@ -4,15 +4,22 @@
 //! taken from the target folder the test itself was built into (`cargo build --bins` first;
 //! `tools/test.sh` does). Processes run from the repository root so `config/` paths resolve.
 
+pub mod cycles;
+pub mod faults;
 pub mod foxglove_client;
+pub mod hw_rig;
 pub mod stepping;
 
+use std::mem::ManuallyDrop;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use artemis_bus::{Bus, BusConfig, Subscriber};
-use artemis_msgs::{ControllerStatus, JointState, OperatorCommand, SafetyStatus, SimGroundTruth};
+use artemis_msgs::{
+    AppliedMode, ControllerStatus, JointState, OperatorCommand, SafetyState, SafetyStatus,
+    SimGroundTruth,
+};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 
@@ -21,14 +28,16 @@ pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Path of a workspace binary in the target folder this test was built into.
+/// Path of a workspace binary in the target folder this test (or `artemis-fault-matrix`) was
+/// built into.
 pub fn binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test exe path");
-    // target/<profile>/deps/<test> -> target/<profile>/<name>
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target profile dir");
+    // A test: target/<profile>/deps/<test>; a binary: target/<profile>/<bin>. Either way
+    // target/<profile>/<name>.
+    let mut dir = exe.parent().expect("target profile dir");
+    if dir.file_name().is_some_and(|n| n == "deps") {
+        dir = dir.parent().expect("target profile dir");
+    }
     let path = dir.join(name);
     assert!(
         path.exists(),
@@ -51,6 +60,34 @@ pub struct Record {
     pub joints: Vec<JointState>,
 }
 
+impl Record {
+    /// The first safety status in HALT_DAMPING (the trip), if any.
+    pub fn first_trip(&self) -> Option<&SafetyStatus> {
+        self.safety
+            .iter()
+            .find(|st| st.state() == Ok(SafetyState::HaltDamping))
+    }
+
+    /// The sim applied `mode` on every tick after `from`, and there was at least one (ground
+    /// truth of tick k reports the mode applied on k − 1).
+    pub fn applied_after(&self, from: u64, mode: AppliedMode) -> bool {
+        let mut after = self.truth.iter().filter(|t| t.header.seq > from + 1);
+        let mut any = false;
+        after.all(|t| {
+            any = true;
+            t.applied_mode() == Ok(mode)
+        }) && any
+    }
+
+    /// The first ground-truth tick after `from` on which the sim applied `mode`.
+    pub fn first_applied(&self, from: u64, mode: AppliedMode) -> Option<u64> {
+        self.truth
+            .iter()
+            .find(|t| t.header.seq > from && t.applied_mode() == Ok(mode))
+            .map(|t| t.header.seq)
+    }
+}
+
 /// A process of the stack under test.
 pub struct Proc {
     /// Name (sim, safety, controller).
@@ -65,14 +102,15 @@ pub struct Stack {
     pub prefix: String,
     /// Processes by start order.
     pub procs: Vec<Proc>,
-    /// The test's node.
-    pub bus: Bus,
+    /// The test's node. It and its ports are dropped by hand, ports first, before the bus's
+    /// leftovers are removed ([`Drop`]).
+    pub bus: ManuallyDrop<Bus>,
     /// Ground truth from the sim.
-    pub truth: Subscriber<SimGroundTruth>,
+    pub truth: ManuallyDrop<Subscriber<SimGroundTruth>>,
     /// Safety status.
-    pub safety: Subscriber<SafetyStatus>,
+    pub safety: ManuallyDrop<Subscriber<SafetyStatus>>,
     /// Controller status.
-    pub controller: Subscriber<ControllerStatus>,
+    pub controller: ManuallyDrop<Subscriber<ControllerStatus>>,
     /// Joint states, once a test asks for them ([`Stack::record_joints`]).
     pub joints: Option<Subscriber<JointState>>,
     /// Process logs; removed when the stack drops, kept (and named on stderr) if the test failed.
@@ -82,9 +120,26 @@ pub struct Stack {
 impl Stack {
     /// A new, empty stack on a unique prefix.
     pub fn new(tag: &str) -> Stack {
+        Stack::open(tag, false)
+    }
+
+    /// [`Stack::new`] whose subscribers have the logger's deep queues
+    /// ([`Bus::open_recorder`]): nothing is lost while the harness is busy elsewhere for a
+    /// few hundred lockstep ticks.
+    pub fn new_recording(tag: &str) -> Stack {
+        Stack::open(tag, true)
+    }
+
+    fn open(tag: &str, recorder: bool) -> Stack {
         let config = BusConfig::unique_for_test(tag);
         let prefix = config.prefix.clone();
-        let bus = Bus::open(&format!("test-{tag}"), &config).expect("test node");
+        let name = format!("test-{tag}");
+        let bus = if recorder {
+            Bus::open_recorder(&name, &config)
+        } else {
+            Bus::open(&name, &config)
+        }
+        .expect("test node");
         let truth = bus.subscriber::<SimGroundTruth>().expect("truth sub");
         let safety = bus.subscriber::<SafetyStatus>().expect("safety sub");
         let controller = bus
@@ -97,10 +152,10 @@ impl Stack {
         Stack {
             prefix,
             procs: Vec::new(),
-            bus,
-            truth,
-            safety,
-            controller,
+            bus: ManuallyDrop::new(bus),
+            truth: ManuallyDrop::new(truth),
+            safety: ManuallyDrop::new(safety),
+            controller: ManuallyDrop::new(controller),
             joints: None,
             log_dir: Some(log_dir),
         }
@@ -135,17 +190,19 @@ impl Stack {
 
     /// Starts the standard lockstep set: safety and controller, then the sim for `ticks`.
     pub fn start_lockstep(tag: &str, ticks: u64, sim_extra: &[&str]) -> Stack {
+        Stack::start_lockstep_with(tag, ticks, &[], sim_extra)
+    }
+
+    /// [`Stack::start_lockstep`] with extra controller arguments (after `--lockstep`; in
+    /// lockstep the controller waits for the plan of its own tick, so runs are deterministic).
+    pub fn start_lockstep_with(
+        tag: &str,
+        ticks: u64,
+        controller_extra: &[&str],
+        sim_extra: &[&str],
+    ) -> Stack {
         let mut s = Stack::new(tag);
-        s.spawn(
-            "safety",
-            "artemis-safety",
-            &["--config", "config/safety.toml", "--lockstep"],
-        );
-        s.spawn("controller", "artemis-controller", &["--lockstep"]);
-        let ticks = ticks.to_string();
-        let mut args = vec!["--lockstep", "--max-ticks", ticks.as_str()];
-        args.extend_from_slice(sim_extra);
-        s.spawn("sim", "artemis-sim", &args);
+        s.spawn_lockstep_with(ticks, controller_extra, sim_extra);
         s
     }
 
@@ -171,20 +228,28 @@ impl Stack {
     /// Starts safety and the controller (with `controller_extra` after `--lockstep`), then
     /// the sim for `ticks`, all in lockstep.
     pub fn spawn_lockstep(&mut self, ticks: u64, controller_extra: &[&str]) {
+        self.spawn_lockstep_with(ticks, controller_extra, &[]);
+    }
+
+    /// [`Stack::spawn_lockstep`] with extra sim arguments.
+    pub fn spawn_lockstep_with(
+        &mut self,
+        ticks: u64,
+        controller_extra: &[&str],
+        sim_extra: &[&str],
+    ) {
         self.spawn(
             "safety",
             "artemis-safety",
             &["--config", "config/safety.toml", "--lockstep"],
         );
-        let mut args = vec!["--lockstep"];
-        args.extend_from_slice(controller_extra);
-        self.spawn("controller", "artemis-controller", &args);
+        let mut ctl = vec!["--lockstep"];
+        ctl.extend_from_slice(controller_extra);
+        self.spawn("controller", "artemis-controller", &ctl);
         let ticks = ticks.to_string();
-        self.spawn(
-            "sim",
-            "artemis-sim",
-            &["--lockstep", "--max-ticks", ticks.as_str()],
-        );
+        let mut args = vec!["--lockstep", "--max-ticks", ticks.as_str()];
+        args.extend_from_slice(sim_extra);
+        self.spawn("sim", "artemis-sim", &args);
     }
 
     /// The contents of a process's log so far (for assertion messages).
@@ -255,7 +320,19 @@ impl Drop for Stack {
             let _ = p.child.kill();
             let _ = p.child.wait();
         }
-        let _ = artemis_bus::cleanup_dead_nodes(self.bus.config());
+        let config = self.bus.config().clone();
+        let _ = artemis_bus::cleanup_dead_nodes(&config);
+        self.joints = None;
+        // SAFETY: each is dropped once, here, and never used again (Drop).
+        unsafe {
+            ManuallyDrop::drop(&mut self.truth);
+            ManuallyDrop::drop(&mut self.safety);
+            ManuallyDrop::drop(&mut self.controller);
+            ManuallyDrop::drop(&mut self.bus);
+        }
+        // iceoryx2 keeps the bus's node counter in /dev/shm after the last node; the prefix is
+        // this stack's own.
+        let _ = artemis_bus::remove_empty_bus(&config);
         if std::thread::panicking()
             && let Some(d) = self.log_dir.take()
         {

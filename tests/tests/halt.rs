@@ -30,18 +30,7 @@ fn run_with_fault_sim_to(
     sim_ticks: u64,
     fault: impl FnOnce(&mut Stack),
 ) -> (Stack, Record) {
-    let mut s = Stack::new(tag);
-    s.spawn(
-        "safety",
-        "artemis-safety",
-        &["--config", "config/safety.toml", "--lockstep"],
-    );
-    // In lockstep the controller waits for the plan of its own tick (deterministic).
-    let mut ctl = vec!["--lockstep"];
-    ctl.extend_from_slice(controller_args);
-    s.spawn("controller", "artemis-controller", &ctl);
-    let sim_s = sim_ticks.to_string();
-    s.spawn("sim", "artemis-sim", &["--lockstep", "--max-ticks", &sim_s]);
+    let mut s = Stack::start_lockstep_with(tag, sim_ticks, controller_args, &[]);
     let mut rec = Record::default();
     assert!(
         s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= fault_at)
@@ -60,19 +49,11 @@ fn run_with_fault_sim_to(
 }
 
 fn first_trip(rec: &Record) -> Option<&SafetyStatus> {
-    rec.safety
-        .iter()
-        .find(|st| st.state() == Ok(SafetyState::HaltDamping))
+    rec.first_trip()
 }
 
-/// The sim applied `mode` on every tick after `from` (ground truth of tick k reports k − 1).
 fn applied_after(rec: &Record, from: u64, mode: AppliedMode) -> bool {
-    let after: Vec<_> = rec
-        .truth
-        .iter()
-        .filter(|t| t.header.seq > from + 1)
-        .collect();
-    !after.is_empty() && after.iter().all(|t| t.applied_mode() == Ok(mode))
+    rec.applied_after(from, mode)
 }
 
 fn assert_halts_within_3_ticks(s: &Stack, rec: &Record, what: &str) {

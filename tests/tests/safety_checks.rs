@@ -13,20 +13,7 @@ const TIMEOUT: Duration = Duration::from_secs(600);
 const FAULT_AT: u64 = 2500;
 
 fn run(tag: &str, controller: &[&str], sim: &[&str], end: u64) -> (Stack, Record) {
-    let mut s = Stack::new(tag);
-    s.spawn(
-        "safety",
-        "artemis-safety",
-        &["--config", "config/safety.toml", "--lockstep"],
-    );
-    // In lockstep the controller waits for the plan of its own tick (deterministic).
-    let mut ctl = vec!["--lockstep"];
-    ctl.extend_from_slice(controller);
-    s.spawn("controller", "artemis-controller", &ctl);
-    let end_s = end.to_string();
-    let mut args = vec!["--lockstep", "--max-ticks", end_s.as_str()];
-    args.extend_from_slice(sim);
-    s.spawn("sim", "artemis-sim", &args);
+    let mut s = Stack::start_lockstep_with(tag, end, controller, sim);
     let mut rec = Record::default();
     assert!(
         s.run_until(TIMEOUT, &mut rec, |t| t.header.seq >= end)
@@ -39,9 +26,7 @@ fn run(tag: &str, controller: &[&str], sim: &[&str], end: u64) -> (Stack, Record
 }
 
 fn first_trip(rec: &Record) -> Option<&SafetyStatus> {
-    rec.safety
-        .iter()
-        .find(|st| st.state() == Ok(SafetyState::HaltDamping))
+    rec.first_trip()
 }
 
 /// Runs a fault and checks the halt: right rule code, the reason names `subject`, not before
@@ -84,16 +69,8 @@ fn assert_fault_halts(
         "{tag}: reason {:?} lacks {reason_has:?}",
         trip.reason()
     );
-    let after: Vec<_> = rec
-        .truth
-        .iter()
-        .filter(|t| t.header.seq > trip.trip_tick + 1)
-        .collect();
     assert!(
-        !after.is_empty()
-            && after
-                .iter()
-                .all(|t| t.applied_mode() == Ok(AppliedMode::SafetyDamping)),
+        rec.applied_after(trip.trip_tick, AppliedMode::SafetyDamping),
         "{tag}: sim did not damp after the trip"
     );
     eprintln!(

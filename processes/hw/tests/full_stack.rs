@@ -153,33 +153,7 @@ fn stalled_imu_trips_safety_and_the_hardware_damps() {
 #[test]
 fn the_controller_process_stands_the_robot_on_the_emulated_chains() {
     let mut rig = Rig::start();
-    // The emulated joints carry no load: no gravity compensation (it would only push them), and
-    // bench gains: the robot's leg gains on a bare rotor make it ring at the loop rate.
-    let ctl_cfg = rig.dir.join("controller.toml");
-    let text = std::fs::read_to_string(format!("{}/config/controller.toml", common::ROOT)).unwrap();
-    assert!(text.contains("gravity_compensation = true"));
-    let text = text
-        .replace(
-            "gravity_compensation = true",
-            "gravity_compensation = false",
-        )
-        .replace("kp = 300.0, kd = 8.0", "kp = 60.0, kd = 2.0")
-        .replace(
-            "estimation = \"estimation.toml\"",
-            &format!("estimation = \"{}/config/estimation.toml\"", common::ROOT),
-        )
-        // No balancing on unloaded rotors: the robot's feet are not on a floor.
-        .replace("auto = true", "auto = false")
-        .replace(
-            "wbc = \"wbc.toml\"",
-            &format!("wbc = \"{}/config/wbc.toml\"", common::ROOT),
-        );
-    std::fs::write(&ctl_cfg, text).unwrap();
-    rig.spawn(
-        "artemis-controller",
-        &["--config", &ctl_cfg.to_string_lossy()],
-        "controller",
-    );
+    rig.spawn_bench_controller();
     let mut ctl = rig.bus.subscriber::<ControllerStatus>().unwrap();
     let mut safety = rig.bus.subscriber::<SafetyStatus>().unwrap();
     let mut js = rig.bus.subscriber::<JointState>().unwrap();
