@@ -281,12 +281,15 @@ fn lockstep_trip(
     (row, rec)
 }
 
+/// What a row observes when the harness could not get to the fault.
+const HARNESS_ERROR: &str = "harness error";
+
 fn harness_error(name: &'static str, expected: &str, why: &str) -> Row {
     let why: String = why.chars().take(2000).collect();
     Row {
         fault: name,
         expected: expected.into(),
-        observed: "harness error".into(),
+        observed: HARNESS_ERROR.into(),
         reason: why,
         latency: "-".into(),
         pass: false,
@@ -1061,14 +1064,31 @@ pub fn run(faults: &[Fault]) -> Vec<Row> {
         let t0 = Instant::now();
         let run = f.run;
         let name = f.name;
-        let row = std::panic::catch_unwind(move || run(name)).unwrap_or_else(|p| {
-            let why = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_default();
-            harness_error(name, "-", &format!("panicked: {why}"))
-        });
+        let once = move || {
+            std::panic::catch_unwind(move || run(name)).unwrap_or_else(|p| {
+                let why = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                harness_error(name, "-", &format!("panicked: {why}"))
+            })
+        };
+        // A harness error (the set never got to the fault: e.g. a real-time emulator row
+        // tripped on a loaded machine before it) is not the fault's outcome: try again, twice.
+        let mut row = once();
+        let mut attempt = 1;
+        while row.observed == HARNESS_ERROR && attempt < 3 {
+            eprintln!(
+                "fault-matrix: {name}: harness error ({}), again",
+                row.reason
+            );
+            attempt += 1;
+            row = once();
+        }
+        if attempt > 1 {
+            row.reason = format!("{} (attempt {attempt}: harness errors before)", row.reason);
+        }
         eprintln!(
             "fault-matrix: {} {} in {:.0} s: {}",
             f.name,

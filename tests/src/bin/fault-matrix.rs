@@ -21,10 +21,10 @@ struct Args {
     list: bool,
     /// Run N kill/restart/re-arm cycles of the controller through the supervisor (lockstep)
     /// instead of the matrix (with --only: as well as those rows).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000), allow_negative_numbers = true)]
     cycles: Option<u64>,
     /// The bound on the applied torque step at a re-arm, N·m.
-    #[arg(long, value_name = "NM", default_value_t = 5.0, value_parser = bound)]
+    #[arg(long, value_name = "NM", default_value_t = 5.0, value_parser = bound, allow_negative_numbers = true)]
     max_tau_step: f64,
 }
 
