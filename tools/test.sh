@@ -7,3 +7,7 @@ cd "$root"
 tools/setup.sh
 cargo build --workspace --bins
 cargo test --workspace --no-fail-fast "$@"
+# A fast subset of the fault matrix (docs/RELIABILITY.md; the whole matrix and 100 cycles are
+# `tools/fault-matrix [--cycles 100]`): the rows no integration test covers, 5 kill/restart cycles.
+"${CARGO_TARGET_DIR:-target}/debug/artemis-fault-matrix" --cycles 5 --only controller-garbage \
+    --only checksum-storm --only serial-garbage --only bad-config --only logger-sigkill
