@@ -522,11 +522,17 @@ fn safety_line(up: &Up) -> String {
 /// CPU share and latency with 1 and 3 reading clients, and the sim's and controller's timing
 /// (seen on the bus, not through the bridge) without a client, with readers and with a client
 /// that never reads. Prints; asserts nothing about timing.
-/// `cargo test --release -p artemis-integration --test bridge -- --ignored --nocapture`
+/// `cargo test --release -p artemis-integration --test bridge -- --ignored --nocapture`;
+/// with `ARTEMIS_BENCH_REALTIME=1` the processes get the profile's real-time settings (as on the
+/// robot: control processes SCHED_FIFO, the bridge on the normal scheduler), where permitted.
 #[test]
 #[ignore = "benchmark: prints figures, run by hand"]
 fn bridge_benchmark() {
-    let up = Up::start_with("bridgebench", &["--no-realtime"]);
+    let realtime = std::env::var_os("ARTEMIS_BENCH_REALTIME").is_some();
+    let up = Up::start_with(
+        "bridgebench",
+        if realtime { &[] } else { &["--no-realtime"] },
+    );
     let s = up.wait_for("balance", Duration::from_secs(120), |s| {
         s.robot
             .as_ref()
