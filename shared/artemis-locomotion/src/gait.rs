@@ -83,10 +83,10 @@ impl GaitConfig {
                 self.swing_time
             ));
         }
-        if let Some(t) = self.fast_swing_time {
-            if !(t.is_finite() && (0.1..=2.0).contains(&t)) {
-                return Err(format!("fast_swing_time {t} must be in [0.1, 2] s"));
-            }
+        if let Some(t) = self.fast_swing_time
+            && !(t.is_finite() && (0.1..=2.0).contains(&t))
+        {
+            return Err(format!("fast_swing_time {t} must be in [0.1, 2] s"));
         }
         let [a, b] = self.fast_speed;
         if !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b) {
