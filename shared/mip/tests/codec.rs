@@ -204,6 +204,10 @@ proptest! {
             stream.extend_from_slice(&b[..n]);
             sent += 1;
         }
+        // A false sync in the garbage holds the packets after it until its claimed length (up
+        // to 261 bytes) has arrived and failed its checksum; on a live stream the next packets
+        // bring those bytes. The filler stands for them (zeros hold no sync).
+        stream.extend_from_slice(&[0u8; 261]);
         let mut parser = StreamParser::new();
         let mut got = Vec::new();
         for c in stream.chunks(split) {
