@@ -145,30 +145,8 @@ impl Rig {
                 .replace("priority = 80", "priority = 0"),
         )
         .unwrap();
-        // Real time on a shared 2-core machine: this test's controller and the processes can be
-        // descheduled for tens of ms, so the liveness limits are widened (as in the safety tests).
-        let safety_cfg = dir.join("safety.toml");
-        let mut text = std::fs::read_to_string(format!("{ROOT}/config/safety.toml")).unwrap();
-        for (from, to) in [
-            ("command_max_age_ticks = 5", "command_max_age_ticks = 60"),
-            (
-                "controller_heartbeat_max_age_ticks = 20",
-                "controller_heartbeat_max_age_ticks = 100",
-            ),
-            (
-                "joint_state_max_age_ms = 20.0",
-                "joint_state_max_age_ms = 100.0",
-            ),
-            ("imu_max_age_ticks = 10", "imu_max_age_ticks = 50"),
-            // As the hardware's max_missed_cycles above: a descheduled chain thread is not a
-            // silent actuator.
-            ("no_reply_max_ticks = 10", "no_reply_max_ticks = 200"),
-        ] {
-            // A setting renamed or retuned in config/safety.toml must not leave it unwidened.
-            assert!(text.contains(from), "config/safety.toml has no {from:?}");
-            text = text.replace(from, to);
-        }
-        std::fs::write(&safety_cfg, text).unwrap();
+        // Real time on a shared 2-core machine: liveness limits widened (crate::widened_safety).
+        let safety_cfg = crate::widened_safety(&dir);
         let log = |n: &str| std::fs::File::create(dir.join(format!("{n}.log"))).unwrap();
         let spawn = |bin: &std::path::Path, args: &[&str], name: &str| {
             Command::new(bin)

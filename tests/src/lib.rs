@@ -28,6 +28,36 @@ pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// `config/safety.toml` with its liveness limits widened, written into `dir`; returns its path.
+/// For real-time tests on a shared 2-core machine, where a debug controller or a chain thread
+/// can be descheduled for tens of ms without a fault (safety's real-time command wait trips at
+/// `command_max_age_ticks` exactly). The flows under test are not the halt latency.
+pub fn widened_safety(dir: &std::path::Path) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo_root().join("config/safety.toml")).unwrap();
+    for (from, to) in [
+        ("command_max_age_ticks = 5", "command_max_age_ticks = 60"),
+        (
+            "controller_heartbeat_max_age_ticks = 20",
+            "controller_heartbeat_max_age_ticks = 100",
+        ),
+        (
+            "joint_state_max_age_ms = 20.0",
+            "joint_state_max_age_ms = 100.0",
+        ),
+        ("imu_max_age_ticks = 10", "imu_max_age_ticks = 50"),
+        // As the hardware rig's max_missed_cycles: a descheduled chain thread is not a silent
+        // actuator.
+        ("no_reply_max_ticks = 10", "no_reply_max_ticks = 200"),
+    ] {
+        // A setting renamed or retuned in config/safety.toml must not leave it unwidened.
+        assert!(text.contains(from), "config/safety.toml has no {from:?}");
+        text = text.replace(from, to);
+    }
+    let path = dir.join("safety.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 /// Path of a workspace binary in the target folder this test (or `artemis-fault-matrix`) was
 /// built into.
 pub fn binary(name: &str) -> PathBuf {

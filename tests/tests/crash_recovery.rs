@@ -11,37 +11,20 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use artemis_integration::{Record, Stack, binary, repo_root};
+use artemis_integration::{Record, Stack, binary, repo_root, widened_safety};
 use artemis_msgs::{FsmState, SafetyState, SimGroundTruth};
 
 /// The bound on getting back to STAND after the re-arm (the ramp itself is about 2 s).
 const STAND_WITHIN: Duration = Duration::from_secs(30);
 
 /// config/launch/sim.toml with the binaries of this build instead of target/release, and
-/// safety's liveness limits widened: this runs in real time, and on a shared 2-core machine a
-/// debug controller that has just been restarted can miss its first commands by more than 5
-/// ticks (safety's real-time wait trips at that bound exactly). The flow under test is the
-/// kill, the hang or collapse, and the README's re-arm, not the halt latency.
+/// safety's liveness limits widened (`widened_safety`): this runs in real time, and a debug
+/// controller that has just been restarted can miss its first commands by more than 5 ticks.
+/// The flow under test is the kill, the hang or collapse, and the README's re-arm.
 fn profile(dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(repo_root().join("config/launch/sim.toml")).unwrap();
     let bins = binary("artemis").parent().unwrap().display().to_string();
-    let mut safety = std::fs::read_to_string(repo_root().join("config/safety.toml")).unwrap();
-    for (from, to) in [
-        ("command_max_age_ticks = 5", "command_max_age_ticks = 60"),
-        (
-            "controller_heartbeat_max_age_ticks = 20",
-            "controller_heartbeat_max_age_ticks = 100",
-        ),
-        (
-            "joint_state_max_age_ms = 20.0",
-            "joint_state_max_age_ms = 100.0",
-        ),
-    ] {
-        assert!(safety.contains(from), "config/safety.toml has no {from:?}");
-        safety = safety.replace(from, to);
-    }
-    let safety_cfg = dir.join("safety.toml");
-    std::fs::write(&safety_cfg, safety).unwrap();
+    let safety_cfg = widened_safety(dir);
     let p = dir.join("sim-test.toml");
     let text = text.replace("target/release", &bins).replace(
         "\"config/safety.toml\"",
