@@ -120,7 +120,10 @@ fn runs_in_place_with_flight_phases_then_forward() {
 /// stop, three by mode and two by the lift-off percentage within RUN. Walking after RUN tripped a
 /// knee or hip roll limit in 4 of 4 runs until the WBC got its joint-limit rows
 /// (`[joint_limits]` in `config/wbc.toml`); with them the mode-only version passed 8 of 8 (4 at a
-/// slack weight of 1e5, 4 at the committed 1e3), and this one 2 of 2.
+/// slack weight of 1e5, 4 at the committed 1e3). It then failed in 2 of 5 runs (a sideways fall
+/// in WALK after RUN; the operator stream's wall-clock timing moves the switch tick from run to
+/// run) until WALK after RUN kept the running settings (`running_set` in WALK's step): 3 of 3
+/// since, and in-process 0 falls in 10 switch timings against 1 in 10.
 #[test]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());

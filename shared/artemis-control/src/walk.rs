@@ -290,7 +290,7 @@ impl Walk {
     /// lateral sway cancels) against the command, integrated into a bounded correction of
     /// the velocity the footstep planner aims for. The planners' models (ALIP: massless legs,
     /// no ankle torque) leave a steady velocity offset on this robot; this removes it.
-    fn stride_feedback(&mut self, com: Vec3, time: f64, cmd: [f64; 2], flight_gait: bool) {
+    fn stride_feedback(&mut self, com: Vec3, time: f64, cmd: [f64; 2], running: bool) {
         let (old, t_old) = self.touchdowns[0];
         self.touchdowns = [self.touchdowns[1], (com, time)];
         self.touchdown_count += 1;
@@ -303,7 +303,7 @@ impl Walk {
         let v = [c * d.x + s * d.y, -s * d.x + c * d.y];
         let g = self.config.stride_velocity_gain;
         let m = self.config.max_velocity_correction;
-        let c = &mut self.velocity_correction[usize::from(flight_gait)];
+        let c = &mut self.velocity_correction[usize::from(running)];
         for k in 0..2 {
             c[k] = (c[k] + g * (cmd[k] - v[k])).clamp(-m, m);
         }
@@ -386,11 +386,16 @@ impl Walk {
         } else {
             c.gait.swing_time_at(cmd.velocity[0].hypot(cmd.velocity[1]))
         });
-        // The Running column, RUN's footstep limits and its velocity correction apply while
-        // the gait has flights, not from the FSM's switch: back in WALK the stance arcs of the
-        // slewing lift-off percentage still need the running CoM height gains (with the
-        // Walking column there the CoM sank 9 cm and the knee bent to 1.6 rad).
+        // The Running column, RUN's footstep planner and its velocity correction apply from the
+        // run request until the gait stops, and while the gait has flights: back in WALK the
+        // stance arcs of the slewing lift-off percentage still need the running CoM height
+        // gains (with the Walking column there the CoM sank 9 cm and the knee bent to 1.6 rad).
+        // Switching back to the walking set when the lift-off percentage reached 1 jolted the
+        // gait (in-process, RUN -> WALK at 0.5 m/s: 1 fall in 10, lateral speed up to
+        // 0.8 m/s; kept: none in 10, at most 0.46 m/s). A stop hands back once the flights
+        // end: the capture steps are tuned on the walking set.
         let flight_gait = self.gait.has_flights();
+        let running_set = flight_gait || (self.ran && !stop);
         if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
             let contact = est.contact.foot_contact;
             // A touchdown and the next lift-off may fall on one step.
@@ -427,7 +432,7 @@ impl Walk {
                             self.stance_points[k].z = z;
                         }
                         self.ground_z = z;
-                        self.stride_feedback(st.com, time, cmd.velocity, flight_gait);
+                        self.stride_feedback(st.com, time, cmd.velocity, running_set);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
                                 &st,
@@ -502,11 +507,11 @@ impl Walk {
                 stance_time: self.gait.stance_time().max(1e-3),
                 heading,
                 velocity: [
-                    cmd.velocity[0] + self.velocity_correction[usize::from(flight_gait)][0],
-                    cmd.velocity[1] + self.velocity_correction[usize::from(flight_gait)][1],
+                    cmd.velocity[0] + self.velocity_correction[usize::from(running_set)][0],
+                    cmd.velocity[1] + self.velocity_correction[usize::from(running_set)][1],
                 ],
             };
-            let planner = if flight_gait {
+            let planner = if running_set {
                 &self.run_planner
             } else {
                 &self.planner
@@ -558,7 +563,7 @@ impl Walk {
                 let (s, co) = self.heading.sin_cos();
                 let v = cmd.velocity;
                 let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
-                let params = if flight_gait { self.run.wbc } else { c.wbc };
+                let params = if running_set { self.run.wbc } else { c.wbc };
                 (Vec3::new(st.com.x, st.com.y, z.z), vel, params)
             }
         };
@@ -617,3 +622,4 @@ impl Walk {
         Ok(report)
     }
 }
+
