@@ -23,14 +23,16 @@ pub static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub const FALL_HEIGHT: f64 = 0.6;
 
 /// A stack, its operator stream, what it recorded and the command being streamed.
+/// Field order is drop order: the operator stream's port goes before the stack, which then
+/// removes the bus's files.
 pub struct Session {
-    /// The stack.
-    pub s: Stack,
     op: OperatorStream,
     /// Everything seen on the bus.
     pub rec: Record,
     /// The operator command streamed at 10 Hz.
     pub cmd: OperatorCommand,
+    /// The stack.
+    pub s: Stack,
 }
 
 impl Session {

@@ -19,12 +19,14 @@ const PUSH_LIMIT_N: f64 = 65.0;
 const PUSH_DURATION_S: f64 = 0.1;
 
 /// A lockstep stack and the operator's 10 Hz stream.
+/// Field order is drop order: the ports on the stack's bus go before the stack, which then
+/// removes the bus's files.
 struct Run {
-    s: Stack,
     op: OperatorStream,
     push: artemis_bus::Publisher<SimPush>,
     rec: Record,
     cmd: OperatorCommand,
+    s: Stack,
 }
 
 impl Run {

@@ -298,7 +298,11 @@ fn run() -> Result<(), String> {
     let mut js_sub = bus.subscriber::<JointState>().map_err(|x| err(&x))?;
     let mut imu_sub = bus.subscriber::<ImuSample>().map_err(|x| err(&x))?;
     let mut safety_sub = bus.subscriber::<SafetyStatus>().map_err(|x| err(&x))?;
-    let mut op_sub = bus.subscriber::<OperatorCommand>().map_err(|x| err(&x))?;
+    // Operator set-points from one source (the supervisor's stream) at a time.
+    let mut op_sub = bus
+        .subscriber::<OperatorCommand>()
+        .map_err(|x| err(&x))?
+        .single_publisher(artemis_bus::OPERATOR_HANDOVER);
     let mut cmd_pub = bus.publisher::<JointCommand>().map_err(|x| err(&x))?;
     let mut status_pub = bus.publisher::<ControllerStatus>().map_err(|x| err(&x))?;
     let wakeup = bus.wakeup::<JointState>().map_err(|x| err(&x))?;

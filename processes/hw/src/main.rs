@@ -90,7 +90,12 @@ fn main() {
     let bus = IoxBus::open("hardware", &iox).unwrap_or_else(|e| fail(e));
     bus.cleanup_dead_nodes();
     let mut pub_state = bus.publisher::<JointState>().unwrap_or_else(|e| fail(e));
-    let mut sub_cmd = bus.subscriber::<JointCommand>().unwrap_or_else(|e| fail(e));
+    // Commands from the controller first heard only (a second publisher is ignored).
+    let mut sub_cmd = bus
+        .subscriber::<JointCommand>()
+        .unwrap_or_else(|e| fail(e))
+        .single_publisher(artemis_bus::COMMAND_HANDOVER);
+    let mut foreign_warned = 0u64;
     let mut sub_safety = bus.subscriber::<SafetyStatus>().unwrap_or_else(|e| fail(e));
 
     let shared = Arc::new(Mutex::new(Shared {
@@ -171,6 +176,13 @@ fn main() {
                     guard.invalid_commands
                 );
             }
+        }
+        let foreign = sub_cmd.foreign();
+        if foreign.is_power_of_two() && foreign != foreign_warned {
+            foreign_warned = foreign;
+            eprintln!(
+                "artemis-hardware: ignoring joint_command from a second publisher ({foreign} samples)"
+            );
         }
         if let Ok(Some(s)) = sub_safety.latest() {
             guard.offer_safety(&s, tick);

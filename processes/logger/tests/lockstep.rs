@@ -32,13 +32,17 @@ fn sibling(name: &str, package: &str) -> PathBuf {
     p
 }
 
-struct Procs(Vec<Child>);
+/// The process set on its own bus; killed on drop, then the bus's files are removed (the test's
+/// own node is declared after this, so it is gone by then).
+struct Procs(Vec<Child>, BusConfig);
 impl Drop for Procs {
     fn drop(&mut self) {
         for c in &mut self.0 {
             let _ = c.kill();
             let _ = c.wait();
         }
+        let _ = artemis_bus::cleanup_dead_nodes(&self.1);
+        let _ = artemis_bus::remove_empty_bus(&self.1);
     }
 }
 
@@ -102,23 +106,26 @@ fn run(strict: bool) {
             .spawn()
             .unwrap()
     };
-    let mut procs = Procs(vec![
-        spawn(
-            sibling("artemis-sim", "artemis-sim-process"),
-            &["--lockstep", "--max-ticks", "200000", "--status-every", "0"],
-            "sim.log",
-        ),
-        spawn(
-            sibling("artemis-safety", "artemis-safety-process"),
-            &["--config", "config/safety.toml", "--lockstep"],
-            "safety.log",
-        ),
-        spawn(
-            sibling("artemis-controller", "artemis-controller-process"),
-            &["--lockstep"],
-            "controller.log",
-        ),
-    ]);
+    let mut procs = Procs(
+        vec![
+            spawn(
+                sibling("artemis-sim", "artemis-sim-process"),
+                &["--lockstep", "--max-ticks", "200000", "--status-every", "0"],
+                "sim.log",
+            ),
+            spawn(
+                sibling("artemis-safety", "artemis-safety-process"),
+                &["--config", "config/safety.toml", "--lockstep"],
+                "safety.log",
+            ),
+            spawn(
+                sibling("artemis-controller", "artemis-controller-process"),
+                &["--lockstep"],
+                "controller.log",
+            ),
+        ],
+        cfg.clone(),
+    );
     let bus = Bus::open("logger_lockstep_test", &cfg).unwrap();
     let mut js = bus.subscriber::<JointState>().unwrap();
     wait_tick(&mut js, 2000, &mut procs);
@@ -127,6 +134,7 @@ fn run(strict: bool) {
     let logger = Command::new(LOGGER)
         .arg("--output")
         .arg(&out)
+        // As `config/launch/sim-logged.toml` starts it.
         .args(["--rt-priority", "10"])
         .current_dir(ROOT)
         .env("ARTEMIS_IOX_PREFIX", &cfg.prefix)

@@ -137,10 +137,22 @@ fn run() -> Result<(), String> {
     let e = |e: &dyn std::fmt::Display| e.to_string();
     let mut js_sub = bus.subscriber::<JointState>().map_err(|x| e(&x))?;
     let mut imu_sub = bus.subscriber::<ImuSample>().map_err(|x| e(&x))?;
-    let mut cmd_sub = bus.subscriber::<JointCommand>().map_err(|x| e(&x))?;
-    let mut ctl_sub = bus.subscriber::<ControllerStatus>().map_err(|x| e(&x))?;
-    let mut op_sub = bus.subscriber::<OperatorCommand>().map_err(|x| e(&x))?;
+    // Commands, controller status and re-arms each from the one publisher first heard: a
+    // second process on these services cannot command, disguise or re-arm the robot.
+    let mut cmd_sub = bus
+        .subscriber::<JointCommand>()
+        .map_err(|x| e(&x))?
+        .single_publisher(artemis_bus::COMMAND_HANDOVER);
+    let mut ctl_sub = bus
+        .subscriber::<ControllerStatus>()
+        .map_err(|x| e(&x))?
+        .single_publisher(artemis_bus::COMMAND_HANDOVER);
+    let mut op_sub = bus
+        .subscriber::<OperatorCommand>()
+        .map_err(|x| e(&x))?
+        .single_publisher(artemis_bus::OPERATOR_HANDOVER);
     let mut status_pub = bus.publisher::<SafetyStatus>().map_err(|x| e(&x))?;
+    let mut foreign_warned = 0u64;
     let wakeup = bus.wakeup::<JointState>().map_err(|x| e(&x))?;
     let cmd_wakeup = bus.wakeup::<JointCommand>().map_err(|x| e(&x))?;
     let command_wait =
@@ -267,6 +279,13 @@ fn run() -> Result<(), String> {
                 if o.rearm == 1 && o.header.stamp_ns > started_ns {
                     rearm = true;
                 }
+            }
+            let foreign = cmd_sub.foreign() + ctl_sub.foreign() + op_sub.foreign();
+            if foreign.is_power_of_two() && foreign != foreign_warned {
+                foreign_warned = foreign;
+                eprintln!(
+                    "artemis-safety: ignoring {foreign} samples from a second publisher on joint_command, controller_status or operator_command"
+                );
             }
             if let Some(js) = &js {
                 warnings.update(&js.error, |j, bits, last| {

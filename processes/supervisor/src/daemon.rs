@@ -228,6 +228,7 @@ impl Daemon {
             DaemonError::Setup(format!("{what} {}: {e}", p.display()))
         };
         let logs = opts.run_dir.join("logs");
+        let created = [!opts.run_dir.exists(), !logs.exists()];
         std::fs::create_dir_all(&logs).map_err(|e| setup("cannot create", &logs, e))?;
         let socket_path = socket_path(&opts.run_dir);
         if socket_path.exists() {
@@ -240,8 +241,22 @@ impl Daemon {
             // Stale socket from a supervisor that died.
             let _ = std::fs::remove_file(&socket_path);
         }
+        // Owner-only: whoever can reach the socket can stop processes and command the robot.
+        // The folders created here (run directory, logs) are closed to others; a given one
+        // (`--run-dir /tmp`) is left as it is, and the socket itself is owner-only either way.
+        use std::os::unix::fs::PermissionsExt;
+        let private = |p: &Path, mode: u32| {
+            std::fs::set_permissions(p, std::fs::Permissions::from_mode(mode))
+                .map_err(|e| setup("cannot restrict the permissions of", p, e))
+        };
+        for (dir, new) in [&opts.run_dir, &logs].into_iter().zip(created) {
+            if new {
+                private(dir, 0o700)?;
+            }
+        }
         let listener =
             UnixListener::bind(&socket_path).map_err(|e| setup("cannot bind", &socket_path, e))?;
+        private(&socket_path, 0o600)?;
         listener
             .set_nonblocking(true)
             .map_err(|e| setup("cannot configure", &socket_path, e))?;

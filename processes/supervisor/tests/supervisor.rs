@@ -360,3 +360,45 @@ command = ["sleep", "1000"]
     assert!(sup.cli(&["restart", "idle"]).status.success());
     assert!(sup.down().success());
 }
+
+#[test]
+fn the_run_folder_it_creates_and_its_control_socket_are_owner_only() {
+    use std::os::unix::fs::PermissionsExt;
+    let base = std::env::temp_dir().join(format!("artemis-sup-{}-perm", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    // A world-readable parent, as /tmp is: the run folder inside it is new.
+    std::fs::set_permissions(&base, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let run = base.join("run");
+    let profile = base.join("profile.toml");
+    std::fs::write(
+        &profile,
+        "[bus]\nenabled = false\n[[process]]\nname = \"idle\"\ncommand = [\"sleep\", \"1000\"]\n",
+    )
+    .unwrap();
+    let mut up = Command::new(BIN)
+        .arg("--run-dir")
+        .arg(&run)
+        .args(["up", "--profile"])
+        .arg(&profile)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let socket = artemis_operator::socket_path(&run);
+    let t0 = Instant::now();
+    while !socket.exists() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    let modes = [mode(&run), mode(&run.join("logs")), mode(&socket)];
+    let down = Command::new(BIN)
+        .arg("--run-dir")
+        .arg(&run)
+        .arg("down")
+        .output()
+        .unwrap();
+    let _ = up.wait();
+    assert!(down.status.success());
+    assert_eq!(modes, [0o700, 0o700, 0o600], "run folder, logs, socket");
+    let _ = std::fs::remove_dir_all(&base);
+}

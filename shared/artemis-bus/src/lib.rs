@@ -26,6 +26,16 @@ pub use event::{EventOpenError, EventOptions, Notifier, NotifyError, WaitError, 
 use iceoryx2::prelude::*;
 pub use pubsub::{PortOpenError, PublishError, Publisher, ReceiveError, Subscriber};
 
+/// How long the publisher a joint-command consumer follows must be silent before another one
+/// is followed ([`Subscriber::single_publisher`]): a restarted controller takes over, a second
+/// one running beside it does not. 100 ticks at 1 kHz, far beyond safety's staleness limit
+/// (5 ticks), so the robot is already damped when it happens.
+pub const COMMAND_HANDOVER: Duration = Duration::from_millis(100);
+
+/// The same for operator commands: the supervisor streams them at 10 Hz, so a source counts
+/// as gone after 1 s, the controller's operator timeout (`[walk.commands] timeout`).
+pub const OPERATOR_HANDOVER: Duration = Duration::from_secs(1);
+
 /// Service attribute key carrying the publisher-side [`artemis_msgs::LayoutTag`].
 pub const LAYOUT_ATTRIBUTE: &str = "artemis.layout";
 
@@ -132,6 +142,7 @@ impl Bus {
                 name: name.to_string(),
                 detail: format!("{e:?}"),
             })?;
+        restrict_node_counter(&config.prefix);
         Ok(Bus {
             node,
             config: config.clone(),
@@ -265,6 +276,33 @@ pub fn cleanup_dead_nodes(config: &BusConfig) -> Result<CleanupReport, BusConfig
         CallbackProgression::Continue
     });
     Ok(report)
+}
+
+/// Where iceoryx2 keeps its shared memory (POSIX shm on Linux).
+const SHM_DIR: &str = "/dev/shm";
+
+/// Makes the bus's node counter (`<prefix>…node.<version>.global_mgmt` in /dev/shm) owner-only.
+/// iceoryx2 creates it read-write for everyone, unlike every other segment of the bus (0600),
+/// so another user could corrupt it. Best effort: a file of another owner is left alone.
+fn restrict_node_counter(prefix: &str) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let Ok(dir) = std::fs::read_dir(SHM_DIR) else {
+        return;
+    };
+    let uid = nix::unistd::geteuid().as_raw();
+    for entry in dir.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if !name.starts_with(prefix) || !name.ends_with(".global_mgmt") {
+            continue;
+        }
+        if let Ok(m) = entry.metadata()
+            && m.uid() == uid
+            && m.mode() & 0o077 != 0
+        {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 /// Removes what iceoryx2 keeps of a bus (prefix and root) once none of its nodes is left: the

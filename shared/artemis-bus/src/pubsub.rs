@@ -1,6 +1,7 @@
 //! Layout-checked, typed publish–subscribe on the contract's services.
 
 use core::marker::PhantomData;
+use std::time::{Duration, Instant};
 
 use artemis_msgs::{LayoutTag, Message};
 use iceoryx2::port::notifier::Notifier as IoxNotifier;
@@ -229,14 +230,25 @@ impl<M: Message> Publisher<M> {
     }
 }
 
-/// A typed subscriber that drops (and counts) samples with a foreign layout tag.
+/// A typed subscriber that drops (and counts) samples with a foreign layout tag, and, once
+/// [`Subscriber::single_publisher`] is set, samples from any publisher but the one it follows.
 pub struct Subscriber<M: Message> {
     subscriber: IoxSubscriber<ipc::Service, M, ()>,
     _service: PubSubFactory<ipc::Service, M, ()>,
     layout: LayoutTag,
     rejected: u64,
     last_rejected_layout: Option<LayoutTag>,
+    single: Option<SinglePublisher>,
     _m: PhantomData<M>,
+}
+
+/// The one publisher a command subscriber follows, and when it was last heard.
+#[derive(Debug, Clone, Copy)]
+struct SinglePublisher {
+    handover: Duration,
+    followed: Option<(u128, Instant)>,
+    foreign: u64,
+    handovers: u64,
 }
 
 impl<M: Message> Subscriber<M> {
@@ -257,8 +269,56 @@ impl<M: Message> Subscriber<M> {
             layout,
             rejected: 0,
             last_rejected_layout: None,
+            single: None,
             _m: PhantomData,
         })
+    }
+
+    /// Accepts samples from one publisher only: the first one heard, until it has been silent
+    /// for `handover`, when the next publisher heard takes its place (a restarted controller).
+    /// Samples from any other publisher are dropped and counted in
+    /// [`Subscriber::foreign`]. For command services, so that a second process publishing on
+    /// them cannot take the robot over while the first one is running.
+    pub fn single_publisher(mut self, handover: Duration) -> Self {
+        self.single = Some(SinglePublisher {
+            handover,
+            followed: None,
+            foreign: 0,
+            handovers: 0,
+        });
+        self
+    }
+
+    /// Samples dropped because another publisher was being followed
+    /// ([`Subscriber::single_publisher`]).
+    pub fn foreign(&self) -> u64 {
+        self.single.map_or(0, |s| s.foreign)
+    }
+
+    /// Times a new publisher was followed after the previous one fell silent (the first one
+    /// heard is not counted).
+    pub fn handovers(&self) -> u64 {
+        self.single.map_or(0, |s| s.handovers)
+    }
+
+    /// Whether a sample from publisher `origin` arriving now is accepted (and updates whom
+    /// the subscriber follows).
+    fn accept_origin(&mut self, origin: u128) -> bool {
+        let Some(s) = self.single.as_mut() else {
+            return true;
+        };
+        let now = Instant::now();
+        match s.followed {
+            Some((id, _)) if id == origin => {}
+            Some((_, last)) if now.duration_since(last) < s.handover => {
+                s.foreign += 1;
+                return false;
+            }
+            Some(_) => s.handovers += 1,
+            None => {}
+        }
+        s.followed = Some((origin, now));
+        true
     }
 
     /// The oldest unread sample, or `None` if there is none. Samples whose header carries
@@ -276,11 +336,14 @@ impl<M: Message> Subscriber<M> {
                 return Ok(None);
             };
             let m: M = *sample;
-            if m.header().layout == self.layout.raw() {
+            if m.header().layout != self.layout.raw() {
+                self.rejected += 1;
+                self.last_rejected_layout = Some(LayoutTag::from_raw(m.header().layout));
+                continue;
+            }
+            if self.accept_origin(sample.origin().value()) {
                 return Ok(Some(m));
             }
-            self.rejected += 1;
-            self.last_rejected_layout = Some(LayoutTag::from_raw(m.header().layout));
         }
     }
 

@@ -209,3 +209,81 @@ fn invalid_prefix_is_a_clear_error() {
         .unwrap();
     assert!(err.to_string().contains("bad/prefix"), "{err}");
 }
+
+#[test]
+fn a_single_publisher_subscriber_ignores_a_second_publisher_until_the_first_falls_silent() {
+    let cfg = BusConfig::unique_for_test("single");
+    let bus = Bus::open("single_node", &cfg).unwrap();
+    let other = Bus::open("intruder_node", &cfg).unwrap();
+    let mut controller = bus.publisher::<JointCommand>().unwrap();
+    let mut intruder = other.publisher::<JointCommand>().unwrap();
+    let handover = Duration::from_millis(200);
+    let mut sub = bus
+        .subscriber::<JointCommand>()
+        .unwrap()
+        .single_publisher(handover);
+    let mut plain = bus.subscriber::<JointCommand>().unwrap();
+    let cmd = |source_seq| JointCommand {
+        source_seq,
+        ..Default::default()
+    };
+
+    // The first publisher heard is followed; the intruder's samples are dropped and counted.
+    controller.publish(&cmd(1)).unwrap();
+    intruder.publish(&cmd(666)).unwrap();
+    controller.publish(&cmd(2)).unwrap();
+    intruder.publish(&cmd(667)).unwrap();
+    let mut got = Vec::new();
+    while let Some(c) = sub.receive().unwrap() {
+        got.push(c.source_seq);
+    }
+    assert_eq!(got, [1, 2]);
+    assert_eq!((sub.foreign(), sub.handovers(), sub.rejected()), (2, 0, 0));
+    // A subscriber without the rule (the logger) sees both.
+    assert_eq!(std::iter::from_fn(|| plain.receive().unwrap()).count(), 4);
+
+    // Once the followed publisher has been silent for the handover time, the next one heard
+    // (a restarted controller) is followed instead.
+    std::thread::sleep(handover + Duration::from_millis(50));
+    intruder.publish(&cmd(3)).unwrap();
+    assert_eq!(sub.receive().unwrap().map(|c| c.source_seq), Some(3));
+    controller.publish(&cmd(668)).unwrap();
+    assert_eq!(sub.receive().unwrap(), None);
+    assert_eq!((sub.foreign(), sub.handovers()), (3, 1));
+}
+
+#[test]
+fn every_file_of_a_bus_is_owner_only() {
+    use std::os::unix::fs::PermissionsExt;
+    let cfg = BusConfig::unique_for_test("perm");
+    let bus = Bus::open("perm_node", &cfg).unwrap();
+    let mut publisher = bus.publisher::<JointCommand>().unwrap();
+    let mut subscriber = bus.subscriber::<JointCommand>().unwrap();
+    let _wakeup = bus.wakeup::<JointCommand>().unwrap();
+    publisher.publish(&JointCommand::default()).unwrap();
+    assert!(subscriber.receive().unwrap().is_some());
+    // Shared memory in /dev/shm; node files and event sockets under iceoryx2's root.
+    let root = cfg.iceoryx_config().unwrap().global.root_path().to_string();
+    let mut seen = Vec::new();
+    for dir in ["/dev/shm", root.as_str()] {
+        let mut stack = vec![std::path::PathBuf::from(dir)];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+                let m = e.metadata().unwrap();
+                if m.is_dir() {
+                    stack.push(e.path());
+                } else if e.file_name().to_string_lossy().starts_with(&cfg.prefix) {
+                    seen.push((e.path(), m.permissions().mode() & 0o777));
+                }
+            }
+        }
+    }
+    assert!(
+        seen.iter()
+            .any(|(p, _)| p.to_string_lossy().ends_with(".global_mgmt")),
+        "{seen:?}"
+    );
+    assert!(seen.len() >= 4, "{seen:?}");
+    let open: Vec<_> = seen.iter().filter(|(_, mode)| mode & 0o077 != 0).collect();
+    assert!(open.is_empty(), "readable or writable by others: {open:?}");
+}

@@ -622,4 +622,3 @@ impl Walk {
         Ok(report)
     }
 }
-

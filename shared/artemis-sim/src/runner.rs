@@ -74,6 +74,9 @@ pub struct Counters {
     pub overruns: u64,
     /// Samples dropped because of a foreign layout tag.
     pub rejected_samples: u64,
+    /// Joint commands dropped because they came from a second publisher while the followed
+    /// controller was alive ([`artemis_bus::COMMAND_HANDOVER`]); also in `invalid_commands`.
+    pub foreign_commands: u64,
     /// Longest wall-clock gap between two consecutive JointState publications, µs.
     pub max_publish_gap_us: u64,
     /// Tick that followed the longest gap.
@@ -135,6 +138,8 @@ pub struct SimRunner {
     imu_pub: Publisher<ImuSample>,
     gt_pub: Publisher<SimGroundTruth>,
     cmd_sub: Subscriber<JointCommand>,
+    /// Foreign-command count last warned about.
+    foreign_warned: u64,
     cmd_wake: Wakeup,
     safety_sub: Subscriber<SafetyStatus>,
     safety_wake: Wakeup,
@@ -209,7 +214,10 @@ impl SimRunner {
             js_pub: bus.publisher()?,
             imu_pub: bus.publisher()?,
             gt_pub: bus.publisher()?,
-            cmd_sub: bus.subscriber()?,
+            cmd_sub: bus
+                .subscriber()?
+                .single_publisher(artemis_bus::COMMAND_HANDOVER),
+            foreign_warned: 0,
             cmd_wake: bus.wakeup::<JointCommand>()?,
             safety_sub: bus.subscriber()?,
             safety_wake: bus.wakeup::<SafetyStatus>()?,
@@ -256,7 +264,8 @@ impl SimRunner {
     /// Counters so far.
     pub fn counters(&self) -> Counters {
         let mut c = self.counters;
-        c.invalid_commands = self.guard.invalid_commands;
+        c.foreign_commands = self.cmd_sub.foreign();
+        c.invalid_commands = self.guard.invalid_commands + c.foreign_commands;
         c.fallback_damping_ticks = self.guard.fallback_ticks;
         c.controller_misses = self.controller.total_misses;
         c.safety_misses = self.safety.total_misses;
@@ -396,6 +405,15 @@ impl SimRunner {
             // longer would not make it valid.
             answered |= c.source_seq == k;
             let _ = self.guard.offer_command(&c, k);
+        }
+        let foreign = self.cmd_sub.foreign();
+        if foreign > 0 && foreign.is_power_of_two() && foreign != self.foreign_warned {
+            // Rare, so a message (and its allocation) is acceptable; then at 2, 4, 8, … .
+            self.foreign_warned = foreign;
+            eprintln!(
+                "artemis-sim: ignoring joint_command from a second publisher ({foreign} samples): commands are taken from the controller first heard until it is silent for {:?}",
+                artemis_bus::COMMAND_HANDOVER
+            );
         }
         Ok((heard, answered))
     }
