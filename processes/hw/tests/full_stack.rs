@@ -226,3 +226,86 @@ fn the_controller_process_stands_the_robot_on_the_emulated_chains() {
         );
     }
 }
+
+/// Losing one chain's port (the emulator stops and its pty hangs up, as an unplugged adapter
+/// does): the hardware process damps the other chain, reads the damping back, and exits naming
+/// the chain it lost. Both ways round.
+#[test]
+fn losing_one_chain_damps_the_other_and_exits_naming_the_lost_chain() {
+    for lost in ["upper", "lower"] {
+        let mut rig = Rig::start();
+        rig.spawn_bench_controller();
+        let mut ctl = rig.bus.subscriber::<ControllerStatus>().unwrap();
+        let mut state = None;
+        let t0 = Instant::now();
+        while !(state == Some(FsmState::Stand)
+            && torque_enable(&rig.lower, 4) == 1
+            && torque_enable(&rig.upper, 1) == 1)
+        {
+            while let Ok(Some(c)) = ctl.receive() {
+                state = c.state().ok();
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "no STAND ({state:?}):\n{}",
+                rig.logs()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let t_lost = Instant::now();
+        if lost == "upper" {
+            rig.upper.stop();
+        } else {
+            rig.lower.stop();
+        }
+        let hw = &mut rig.procs.0[0];
+        let status = loop {
+            if let Some(s) = hw.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                t_lost.elapsed() < Duration::from_secs(10),
+                "the hardware process did not exit after losing the {lost} chain:\n{}",
+                rig.logs()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        eprintln!(
+            "{lost} chain lost: hardware exited after {:.0} ms",
+            t_lost.elapsed().as_secs_f64() * 1e3
+        );
+        let logs = rig.logs();
+        assert!(!status.success(), "{status:?}\n{logs}");
+        let survivor = if lost == "upper" { "lower" } else { "upper" };
+        let survivor_emu = if lost == "upper" {
+            &rig.lower
+        } else {
+            &rig.upper
+        };
+        let n = survivor_emu.model().devices.len();
+        // Motors only: the contact-sensor boards on the lower chain have no torque stage.
+        let motors: Vec<u8> = survivor_emu
+            .model()
+            .devices
+            .iter()
+            .filter(|d| d.torque_enable() != 0)
+            .map(|d| d.id)
+            .collect();
+        assert!(
+            logs.contains(&format!("{lost} chain lost"))
+                && logs.contains(&format!(
+                    "{survivor} chain damped, {} of {} actuators confirmed",
+                    motors.len(),
+                    motors.len()
+                )),
+            "{n} devices on the {survivor} chain, motors {motors:?}:\n{logs}"
+        );
+        for id in motors {
+            assert_eq!(
+                torque_enable(survivor_emu, id),
+                3,
+                "{survivor} chain actuator {id} not damping:\n{logs}"
+            );
+        }
+    }
+}

@@ -23,6 +23,13 @@ impl Pty {
     pub fn open() -> nix::Result<Pty> {
         let r = nix::pty::openpty(None, None)?;
         for fd in [&r.master, &r.slave] {
+            // Close-on-exec: a driver process started by the emulator's host (a test) must not
+            // inherit the master, or the port never hangs up when the emulator stops, and a
+            // lost device would read as silence instead of an I/O error.
+            nix::fcntl::fcntl(
+                fd,
+                nix::fcntl::FcntlArg::F_SETFD(nix::fcntl::FdFlag::FD_CLOEXEC),
+            )?;
             let mut t = tcgetattr(fd.as_fd())?;
             cfmakeraw(&mut t);
             tcsetattr(fd.as_fd(), SetArg::TCSANOW, &t)?;
