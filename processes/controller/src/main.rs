@@ -64,6 +64,9 @@ struct Args {
     /// Controller configuration (model, gains, FSM, WBC, operator limits).
     #[arg(long, value_name = "FILE", default_value = "config/controller.toml")]
     config: String,
+    // --set KEY=VALUE: one key of the config replaced (e.g. `--set balance.auto=false`).
+    #[command(flatten)]
+    sets: artemis_cli::ConfigSets,
     /// Wait for the plan of each tick (deterministic; what the lockstep sim and replay need).
     #[arg(long)]
     lockstep: bool,
@@ -259,7 +262,13 @@ fn run() -> Result<(), String> {
     let args: Args = clap::Parser::parse();
     let mut rt = args.rt.start(&["planner"]);
     let fault = args.fault();
-    let mut config = ControllerConfig::from_file(&args.config).map_err(|e| e.to_string())?;
+    let dir = std::path::Path::new(&args.config)
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .to_path_buf();
+    let mut config = args.sets.load(&args.config, |text, origin| {
+        ControllerConfig::from_text(text, origin, &dir)
+    })?;
     if let Some(auto) = args.auto_stand() {
         config.auto_stand = auto;
     }

@@ -23,6 +23,10 @@ struct Args {
     /// Hardware configuration (the two BEAR chains' ports, baud rate, actuators and real-time settings).
     #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
     config: String,
+    // --set KEY=VALUE: one key of the config replaced (how `config/launch/hardware-emulated.toml`
+    // points the ports at the emulators).
+    #[command(flatten)]
+    sets: artemis_cli::ConfigSets,
     #[command(flatten)]
     bus: artemis_cli::BusArgs,
     // --rt-priority: the lower chain (main thread); --rt-thread upper=N: the upper chain.
@@ -50,9 +54,16 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus, rt } = clap::Parser::parse();
+    let Args {
+        config,
+        sets,
+        bus,
+        rt,
+    } = clap::Parser::parse();
     let iox = bus.bus_config();
-    let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
+    let cfg = sets
+        .load(&config, HwConfig::parse)
+        .unwrap_or_else(|e| fail(e));
     let mut rt = if rt.settings().is_empty() {
         artemis_rt::Realtime::start(&cfg.realtime.settings())
     } else {

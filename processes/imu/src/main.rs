@@ -21,6 +21,10 @@ struct Args {
     /// Hardware configuration (the `[imu]` section: port, baud rate and sample rate).
     #[arg(long, value_name = "FILE", default_value = "config/hw.toml")]
     config: String,
+    // --set KEY=VALUE: one key of the config replaced (how `config/launch/hardware-emulated.toml`
+    // points the ports at the emulators).
+    #[command(flatten)]
+    sets: artemis_cli::ConfigSets,
     #[command(flatten)]
     bus: artemis_cli::BusArgs,
     // --rt-*: the sample loop (the only thread).
@@ -34,10 +38,17 @@ fn fail(msg: impl std::fmt::Display) -> ! {
 }
 
 fn main() {
-    let Args { config, bus, rt } = clap::Parser::parse();
+    let Args {
+        config,
+        sets,
+        bus,
+        rt,
+    } = clap::Parser::parse();
     let mut rt = rt.start(&[]);
     let iox = bus.bus_config();
-    let cfg = HwConfig::load(&config).unwrap_or_else(|e| fail(e));
+    let cfg = sets
+        .load(&config, HwConfig::parse)
+        .unwrap_or_else(|e| fail(e));
     let Some(imu_cfg) = cfg.imu else {
         fail(format!("{config} has no [imu] section"))
     };

@@ -70,6 +70,115 @@ impl RtArgs {
     }
 }
 
+/// Overrides of single keys of a process's TOML config: how a launch profile runs the same
+/// config with, e.g., the serial ports pointed at emulators (`--set chains.lower.port=/tmp/x`).
+#[derive(clap::Args, Debug, Clone, Default, PartialEq, Eq)]
+pub struct ConfigSets {
+    /// Replace one key of the config file, as a dotted TOML key and a value (`--set
+    /// bus.margin_us=20000`, `--set chains.lower.port=/tmp/artemis-emu-lower`); repeatable. The
+    /// value is read as TOML, else as a string; the tables on the way must exist.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_set)]
+    pub sets: Vec<String>,
+}
+
+fn parse_set(s: &str) -> Result<String, String> {
+    split_set(s)?;
+    Ok(s.to_string())
+}
+
+impl ConfigSets {
+    /// Reads `path`, applies the overrides, and hands the text to `parse` with an origin that
+    /// names the file and the overrides. Errors name the file, or the `--set` that failed.
+    pub fn load<T, E: std::fmt::Display>(
+        &self,
+        path: &str,
+        parse: impl FnOnce(&str, &str) -> Result<T, E>,
+    ) -> Result<T, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+        if self.sets.is_empty() {
+            return parse(&text, path).map_err(|e| e.to_string());
+        }
+        let text = self.apply(&text).map_err(|e| format!("{path}: {e}"))?;
+        let origin = format!("{path} with --set {}", self.sets.join(" --set "));
+        parse(&text, &origin).map_err(|e| e.to_string())
+    }
+
+    /// The TOML `text` with the overrides applied.
+    pub fn apply(&self, text: &str) -> Result<String, String> {
+        let mut root: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        for set in &self.sets {
+            apply_set(&mut root, set).map_err(|e| format!("--set {set}: {e}"))?;
+        }
+        Ok(root.to_string())
+    }
+}
+
+/// The dotted key and the value of one `a.b.c=value`: the value read as TOML, else as a string.
+fn split_set(set: &str) -> Result<(Vec<&str>, toml::Value), String> {
+    let (key, value) = set
+        .split_once('=')
+        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("bad key {:?}", key.trim()));
+    }
+    let value = value.trim();
+    let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    Ok((parts, value))
+}
+
+/// Sets one `a.b.c=value` in `root`. The tables on the way must exist, so a typo in a table
+/// name is an error rather than a new table nobody reads.
+fn apply_set(root: &mut toml::Table, set: &str) -> Result<(), String> {
+    let (parts, value) = split_set(set)?;
+    let Some((last, tables)) = parts.split_last() else {
+        return Err("empty key".into());
+    };
+    let mut t = root;
+    for (i, p) in tables.iter().enumerate() {
+        t = match t.get_mut(*p) {
+            Some(toml::Value::Table(x)) => x,
+            _ => return Err(format!("no table [{}] in the file", tables[..=i].join("."))),
+        };
+    }
+    t.insert((*last).to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod set_tests {
+    use super::*;
+
+    #[test]
+    fn set_overrides_replace_keys_and_name_what_was_wrong() {
+        let text = "[bus]\nbaud = 8000000\nmargin_us = 2000\n[chains.lower]\nport = \"/dev/a\"\n";
+        let sets = |v: &[&str]| ConfigSets {
+            sets: v.iter().map(|s| s.to_string()).collect(),
+        };
+        let out = sets(&["chains.lower.port=/tmp/emu", "bus.margin_us = 20000"])
+            .apply(text)
+            .unwrap();
+        let t: toml::Table = toml::from_str(&out).unwrap();
+        assert_eq!(t["chains"]["lower"]["port"].as_str(), Some("/tmp/emu"));
+        assert_eq!(t["bus"]["margin_us"].as_integer(), Some(20000));
+        assert_eq!(t["bus"]["baud"].as_integer(), Some(8000000));
+        for (set, says) in [
+            ("chains.lowr.port=/tmp/x", "no table [chains.lowr]"),
+            ("bus.margin_us", "expected KEY=VALUE"),
+            ("bus..baud=1", "bad key"),
+        ] {
+            let e = sets(&[set]).apply(text).unwrap_err();
+            assert!(e.contains(says) && e.contains(set), "{set}: {e}");
+        }
+        // The shape is checked when the option is parsed; the tables once the file is read.
+        assert!(parse_set("bus.margin_us").is_err());
+        assert!(parse_set("chains.lowr.port=/x").is_ok());
+    }
+}
+
 /// The convention's checks for each binary's `tests/cli.rs`: `--help` exits 0 and lists the
 /// options, a usage error exits 2 and names the option.
 pub mod check {

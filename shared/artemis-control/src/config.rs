@@ -289,8 +289,14 @@ impl ControllerConfig {
             path: p.clone(),
             message: e.to_string(),
         })?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        let mut c = Self::parse(&text, &p)?;
+        Self::from_text(&text, &p, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// [`ControllerConfig::from_file`] on text already read (`origin` names it in errors): the
+    /// `balance.wbc` and `estimation` files are read from `dir`.
+    pub fn from_text(text: &str, origin: &str, dir: &Path) -> Result<Self, ConfigError> {
+        let p = origin.to_string();
+        let mut c = Self::parse(text, &p)?;
         let wbc_path = dir.join(&c.balance_wbc_file);
         let wp = wbc_path.display().to_string();
         let wtext = std::fs::read_to_string(&wbc_path).map_err(|e| ConfigError::Io {

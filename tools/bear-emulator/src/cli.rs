@@ -32,6 +32,10 @@ pub struct Args {
     /// Initial mode register of every actuator (0..=3).
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=3), allow_negative_numbers = true)]
     pub mode: u32,
+    /// Initial rotor position of actuator ID, rad (repeatable; default 0), e.g. a knee inside
+    /// its joint limits.
+    #[arg(long, value_name = "ID=RAD", value_parser = position)]
+    pub position: Vec<(u8, f64)>,
     /// Also create a symlink PATH -> slave device.
     #[arg(long, value_name = "PATH")]
     pub link: Option<String>,
@@ -125,6 +129,18 @@ fn rule(s: &str) -> Result<Rule, String> {
     })
 }
 
+fn position(v: &str) -> Result<(u8, f64), String> {
+    let (id, rad) = v.split_once('=').ok_or("expected ID=RAD")?;
+    let id = parse_u8(id.trim()).ok_or_else(|| format!("bad ID '{id}'"))?;
+    let rad: f64 = rad
+        .trim()
+        .parse()
+        .ok()
+        .filter(|x: &f64| x.is_finite())
+        .ok_or_else(|| format!("bad angle '{rad}'"))?;
+    Ok((id, rad))
+}
+
 fn error_bits(v: &str) -> Result<(u8, u8), String> {
     let (id, bits) = v.split_once(':').ok_or("expected ID:BITS")?;
     let id = parse_u8(id).ok_or_else(|| format!("bad ID '{id}'"))?;
@@ -145,6 +161,13 @@ impl Args {
             let mut d = Device::new(id, Kind::Actuator);
             d.set_cfg(bear::ConfigReg::Mode, bear::RegValue::U32(self.mode));
             devices.push(d);
+        }
+        for &(id, rad) in &self.position {
+            let d = devices
+                .iter_mut()
+                .find(|d| d.id == id)
+                .ok_or_else(|| CliError(format!("--position {id}=…: {id} is not an actuator")))?;
+            d.position = rad;
         }
         for &id in &self.sensors {
             if act.contains(&id) {
@@ -224,6 +247,32 @@ mod tests {
         assert!(parse(&s(&["--drop", "2"])).is_err());
         assert!(parse(&s(&["--bogus"])).is_err());
         assert!(parse(&s(&["--ids", "1", "--sensors", "1"])).is_err());
+    }
+
+    #[test]
+    fn positions_start_the_named_actuators_there() {
+        let o = parse(&s(&[
+            "--ids",
+            "1,4",
+            "--position",
+            "4=5.9",
+            "--sensors",
+            "11",
+        ]))
+        .unwrap();
+        let at = |id| o.devices.iter().find(|d| d.id == id).unwrap().position;
+        assert_eq!((at(1), at(4), at(11)), (0.0, 5.9, 0.0));
+        for bad in [
+            ["--position", "4"],
+            ["--position", "4=nan"],
+            ["--position", "11=1"],
+        ] {
+            let e = parse(&s(&["--ids", "1,4", "--sensors", "11", bad[0], bad[1]])).unwrap_err();
+            assert!(
+                e.0.contains("position") || e.0.contains("11"),
+                "{bad:?}: {e}"
+            );
+        }
     }
 
     #[test]
