@@ -373,8 +373,11 @@ pub struct Report {
     pub wbc_iterations: Vec<u32>,
     /// Compute time of the 500 Hz step of each solve (estimation, model quantities, QP), s.
     pub plan_time: Vec<f64>,
-    /// Estimated contact per foot (controller), if logged.
+    /// Estimated contact per foot (controller), if logged. Valid from `contact_est_from` on:
+    /// before the first controller status there is no estimate (shown as a gap, not as 0).
     pub contact_est: Option<[Vec<bool>; 2]>,
+    /// Index of the first tick with an estimated contact.
+    pub contact_est_from: usize,
     /// Force-sensor contact per foot.
     pub contact_force: [Vec<bool>; 2],
     /// Commanded `(vx, vy, yaw_rate)` per tick (NaN before the first command).
@@ -490,6 +493,9 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
         for f in 0..2 {
             r.contact_force[f].push(tk.foot_force[f] > o.contact_force);
             est[f].push(tk.contact.is_some_and(|c| c[f]));
+        }
+        if !any_est && tk.contact.is_some() {
+            r.contact_est_from = r.contact_force[0].len() - 1;
         }
         any_est |= tk.contact.is_some();
         let c = tk.command.unwrap_or([f64::NAN; 3]);
@@ -700,18 +706,23 @@ impl Report {
             hist.len(),
             hist.join(" ")
         );
-        for (src, c) in [
-            ("estimated", self.contact_est.as_ref()),
-            ("force sensors", Some(&self.contact_force)),
+        for (src, c, from) in [
+            (
+                "estimated",
+                self.contact_est.as_ref(),
+                self.contact_est_from,
+            ),
+            ("force sensors", Some(&self.contact_force), 0),
         ] {
             let Some(c) = c else {
                 s += &format!("contact ({src}): not logged\n");
                 continue;
             };
-            let frac =
-                |v: &Vec<bool>| v.iter().filter(|&&b| b).count() as f64 / v.len().max(1) as f64;
-            let flight: Vec<bool> = c[0].iter().zip(&c[1]).map(|(l, r)| !l && !r).collect();
-            let phases = metrics::intervals(&self.t, &flight);
+            // From the series' first sample: no "flight" before the first estimate.
+            let (t, c) = (&self.t[from..], [&c[0][from..], &c[1][from..]]);
+            let frac = |v: &[bool]| v.iter().filter(|&&b| b).count() as f64 / v.len().max(1) as f64;
+            let flight: Vec<bool> = c[0].iter().zip(c[1]).map(|(l, r)| !l && !r).collect();
+            let phases = metrics::intervals(t, &flight);
             let longest = phases.iter().map(|(a, b)| b - a).fold(0.0, f64::max);
             s += &format!(
                 "contact ({src}): left {:.1} %, right {:.1} %, flight phases {} (longest {:.3} s), left touch-downs {}, right touch-downs {}\n",
@@ -719,8 +730,8 @@ impl Report {
                 100.0 * frac(&c[1]),
                 phases.len(),
                 longest,
-                metrics::intervals(&self.t, &c[0]).len(),
-                metrics::intervals(&self.t, &c[1]).len()
+                metrics::intervals(t, c[0]).len(),
+                metrics::intervals(t, c[1]).len()
             );
         }
         s
@@ -735,6 +746,7 @@ impl Report {
             let est = |f: usize| {
                 self.contact_est
                     .as_ref()
+                    .filter(|_| i >= self.contact_est_from)
                     .map_or("".into(), |c| (c[f][i] as u8).to_string())
             };
             s += &format!(

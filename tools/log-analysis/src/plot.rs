@@ -264,8 +264,14 @@ pub fn write_all(r: &Report, dir: &Path) -> Result<Vec<PathBuf>, String> {
         ("right, force sensors", to(&r.contact_force[1], 0.0), green),
     ];
     if let Some(est) = &r.contact_est {
-        series.push(("left, estimated (+1.5)", to(&est[0], 1.5), blue));
-        series.push(("right, estimated", to(&est[1], 0.0), orange));
+        // A gap (NaN) before the first estimate, not a false "flight" at 0.
+        let from = |mut v: Vec<f64>| {
+            let n = r.contact_est_from.min(v.len());
+            v[..n].fill(f64::NAN);
+            v
+        };
+        series.push(("left, estimated (+1.5)", from(to(&est[0], 1.5)), blue));
+        series.push(("right, estimated", from(to(&est[1], 0.0)), orange));
     }
     let ls: Vec<Line> = series.iter().map(|(n, y, c)| Line(n, y, *c)).collect();
     lines(

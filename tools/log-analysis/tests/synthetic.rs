@@ -28,6 +28,8 @@ struct Synth {
     yaw: f64,
     seconds: u64,
     contact: Option<fn(u64) -> [u8; 2]>,
+    /// First tick with a controller status (the controller started after the sim).
+    status_from: u64,
 }
 
 /// 1 kHz of joint states and ground truth; the base moves at `v_body` (body frame) with a
@@ -50,7 +52,7 @@ fn write(path: &Path, s: &Synth) {
         g.base_quat = quat;
         g.base_lin_vel = s.v_body;
         w.sim_ground_truth(&g).unwrap();
-        if let Some(c) = s.contact {
+        if let Some(c) = s.contact.filter(|_| k >= s.status_from) {
             let mut cs = ControllerStatus::default();
             cs.header.seq = k;
             cs.header.stamp_ns = stamp;
@@ -100,6 +102,7 @@ fn constant_torques_give_the_known_pgm() {
             yaw: 0.0,
             seconds: 2,
             contact: None,
+            status_from: 0,
         },
     );
     let log = read_file(&p).unwrap();
@@ -139,6 +142,7 @@ fn constant_velocity_with_known_power_gives_the_known_cot_and_froude() {
             yaw: 40f64.to_radians(),
             seconds: 7,
             contact: Some(contact),
+            status_from: 0,
         },
     );
     let log = read_file(&p).unwrap();
@@ -413,4 +417,47 @@ fn flights_are_timed_from_the_force_sensors_against_the_planned_flight() {
         table.contains("in flight 0.1000 m/s, in contact 0.0000 m/s"),
         "{table}"
     );
+}
+
+#[test]
+fn the_estimated_contact_starts_at_the_first_controller_status_not_as_a_flight() {
+    let p = tmp("late-controller.mcap");
+    write(
+        &p,
+        &Synth {
+            tau: [0.0; N_JOINTS],
+            dq: [0.0; N_JOINTS],
+            v_body: [0.0; 3],
+            yaw: 0.0,
+            seconds: 2,
+            contact: Some(|_| [1, 1]),
+            status_from: 500,
+        },
+    );
+    let log = read_file(&p).unwrap();
+    let model = artemis_model::load_default().unwrap();
+    let r = analyze(&extract(&log).unwrap(), &model, &Options::default()).unwrap();
+    // Tick 500 is the 500th sample (ticks start at 1).
+    assert_eq!(r.contact_est_from, 499);
+    let text = r.table();
+    assert!(
+        text.contains("contact (estimated): left 100.0 %, right 100.0 %, flight phases 0"),
+        "{text}"
+    );
+    let csv = r.csv();
+    let rows: Vec<&str> = csv.lines().collect();
+    let est = |row: &str| {
+        row.split(',')
+            .skip(12)
+            .take(2)
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    assert_eq!(
+        est(rows[1]),
+        ",",
+        "no estimate before the controller: {}",
+        rows[1]
+    );
+    assert_eq!(est(rows[500]), "1,1", "{}", rows[500]);
 }
