@@ -726,8 +726,8 @@ impl Report {
             let longest = phases.iter().map(|(a, b)| b - a).fold(0.0, f64::max);
             s += &format!(
                 "contact ({src}): left {:.1} %, right {:.1} %, flight phases {} (longest {:.3} s), left touch-downs {}, right touch-downs {}\n",
-                100.0 * frac(&c[0]),
-                100.0 * frac(&c[1]),
+                100.0 * frac(c[0]),
+                100.0 * frac(c[1]),
                 phases.len(),
                 longest,
                 metrics::intervals(t, c[0]).len(),
