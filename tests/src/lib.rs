@@ -53,6 +53,12 @@ pub fn widened_safety(dir: &std::path::Path) -> PathBuf {
         assert!(text.contains(from), "config/safety.toml has no {from:?}");
         text = text.replace(from, to);
     }
+    // A real-time overlay (in force where safety gets SCHED_FIFO, as root here) would need
+    // widening too.
+    assert!(
+        !text.contains("\n[realtime"),
+        "config/safety.toml has a [realtime] table: widen it here"
+    );
     let path = dir.join("safety.toml");
     std::fs::write(&path, text).unwrap();
     path

@@ -20,7 +20,7 @@ use artemis_msgs::{
     ControllerStatus, ImuSample, JointCommand, JointState, OperatorCommand, SafetyStatus,
 };
 use artemis_safety::{
-    InputTracker, JointLimits, Quantity, Rule, SafetyConfig, SafetySuite, Subject, Trip,
+    InputTracker, JointLimits, Overlay, Quantity, Rule, SafetyConfig, SafetySuite, Subject, Trip,
 };
 use std::process::ExitCode;
 use std::time::Duration;
@@ -94,7 +94,21 @@ fn run() -> Result<(), String> {
     let mut rt = args.rt.start(&[]);
     rt.main_thread("checks");
     rt.report("artemis-safety");
-    let config = SafetyConfig::from_file(&args.config, args.lockstep).map_err(|e| e.to_string())?;
+    // Lockstep's looser bounds, or the tighter real-time ones once SCHED_FIFO holds.
+    let overlay = if args.lockstep {
+        Overlay::Lockstep
+    } else if rt.fifo_granted() {
+        Overlay::Realtime
+    } else {
+        Overlay::None
+    };
+    let config = SafetyConfig::from_file_with(&args.config, overlay).map_err(|e| e.to_string())?;
+    if overlay == Overlay::Realtime {
+        eprintln!(
+            "artemis-safety: SCHED_FIFO granted: the [realtime] overlay of {} applies, where it has one",
+            args.config
+        );
+    }
     let urdf = args
         .urdf
         .clone()

@@ -257,6 +257,11 @@ impl Realtime {
         }
     }
 
+    /// Whether SCHED_FIFO was granted to at least one thread (the main loop, where asked).
+    pub fn fifo_granted(&self) -> bool {
+        !self.fifo.is_empty()
+    }
+
     /// What was applied, e.g. `SCHED_FIFO 75 (interface), 70 (planner); memory locked; CPUs 1`;
     /// `None` if nothing was asked for or nothing was applied.
     pub fn summary(&self) -> Option<String> {

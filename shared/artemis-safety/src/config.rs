@@ -3,8 +3,10 @@
 //! The file has a `[defaults]` table with every threshold, and `[behaviour.<name>]` tables that
 //! override any subset of it for standing, walking, running and (permissive) jumping. A
 //! `[lockstep]` table is merged on top of every set when the stack runs in lockstep mode, where
-//! wall-clock figures are looser because the simulator may wait for a silent controller.
-//! Unknown keys are errors, so a typo cannot silently disable a check.
+//! wall-clock figures are looser because the simulator may wait for a silent controller, and a
+//! `[realtime]` table when safety runs in real time with SCHED_FIFO granted, where tighter
+//! liveness bounds hold ([`Overlay`]). Unknown keys are errors, so a typo cannot silently
+//! disable a check, and every combination is validated, so an overlay cannot hide a bad value.
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -262,19 +264,72 @@ fn table<'a>(
     }
 }
 
+/// Which overlay table is merged on top of every threshold set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overlay {
+    /// Real time on the normal scheduler: `[defaults]` and `[behaviour.*]` as written.
+    None,
+    /// Lockstep simulation: `[lockstep]`.
+    Lockstep,
+    /// Real time with safety's SCHED_FIFO granted: `[realtime]`.
+    Realtime,
+}
+
+impl Overlay {
+    fn table(self) -> Option<&'static str> {
+        match self {
+            Overlay::None => None,
+            Overlay::Lockstep => Some("lockstep"),
+            Overlay::Realtime => Some("realtime"),
+        }
+    }
+}
+
 impl SafetyConfig {
     /// Reads and validates a config file. `lockstep` merges the `[lockstep]` overrides.
     pub fn from_file(path: impl AsRef<Path>, lockstep: bool) -> Result<Self, ConfigError> {
+        Self::from_file_with(path, Self::lockstep_overlay(lockstep))
+    }
+
+    /// Reads and validates a config file, merging `overlay`.
+    pub fn from_file_with(path: impl AsRef<Path>, overlay: Overlay) -> Result<Self, ConfigError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             path: path.to_owned(),
             source,
         })?;
-        Self::from_toml_str(&text, &path.display().to_string(), lockstep)
+        Self::from_toml_str_with(&text, &path.display().to_string(), overlay)
     }
 
     /// Parses config text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str, lockstep: bool) -> Result<Self, ConfigError> {
+        Self::from_toml_str_with(text, origin, Self::lockstep_overlay(lockstep))
+    }
+
+    fn lockstep_overlay(lockstep: bool) -> Overlay {
+        if lockstep {
+            Overlay::Lockstep
+        } else {
+            Overlay::None
+        }
+    }
+
+    /// Parses config text merging `overlay`, after validating the file as written and with
+    /// each overlay: one must not hide a bad value it overrides.
+    pub fn from_toml_str_with(
+        text: &str,
+        origin: &str,
+        overlay: Overlay,
+    ) -> Result<Self, ConfigError> {
+        for o in [Overlay::None, Overlay::Lockstep, Overlay::Realtime] {
+            if o != overlay {
+                Self::build(text, origin, o)?;
+            }
+        }
+        Self::build(text, origin, overlay)
+    }
+
+    fn build(text: &str, origin: &str, overlay: Overlay) -> Result<Self, ConfigError> {
         let root: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Parse {
             origin: origin.to_owned(),
             message: e.to_string(),
@@ -286,6 +341,7 @@ impl SafetyConfig {
                 "defaults",
                 "behaviour",
                 "lockstep",
+                "realtime",
                 "collision",
             ]
             .contains(&key.as_str())
@@ -341,7 +397,10 @@ impl SafetyConfig {
                 }
             }
         }
-        let lockstep_over = table(&root, "lockstep", origin)?;
+        let overlay_table = match overlay.table() {
+            Some(name) => table(&root, name, origin)?,
+            None => None,
+        };
         let mut sets = Vec::with_capacity(4);
         for b in Behaviour::ALL {
             let where_ = format!("{origin} [behaviour.{}]", b.name());
@@ -353,7 +412,7 @@ impl SafetyConfig {
             {
                 merge(&mut t, over);
             }
-            if lockstep && let Some(over) = lockstep_over {
+            if let Some(over) = overlay_table {
                 merge(&mut t, over);
             }
             let th: Thresholds =
@@ -576,6 +635,45 @@ joint_state_max_age_ms = 500.0
             .unwrap_err()
             .to_string();
         assert!(e.contains("dancing"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_default_is_named_even_where_the_lockstep_overlay_overrides_it() {
+        // SAMPLE's [lockstep.liveness] overrides joint_state_max_age_ms.
+        assert!(SAMPLE.contains("[lockstep.liveness]\njoint_state_max_age_ms"));
+        let text = SAMPLE.replacen(
+            "joint_state_max_age_ms = 5.0",
+            "joint_state_max_age_ms = \"two\"",
+            1,
+        );
+        for lockstep in [false, true] {
+            let e = SafetyConfig::from_toml_str(&text, "t", lockstep)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("two"), "lockstep {lockstep}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_realtime_overlay_applies_only_where_asked_and_is_always_validated() {
+        let text = format!("{SAMPLE}\n[realtime.liveness]\ncommand_max_age_ticks = 1\n");
+        let age = |o| {
+            SafetyConfig::from_toml_str_with(&text, "t", o)
+                .unwrap()
+                .thresholds(Behaviour::Walking)
+                .liveness
+                .command_max_age_ticks
+        };
+        assert_eq!(age(Overlay::None), 2);
+        assert_eq!(age(Overlay::Lockstep), 2);
+        assert_eq!(age(Overlay::Realtime), 1);
+        let bad = text.replace("command_max_age_ticks = 1", "command_max_age_ticks = -1");
+        for o in [Overlay::None, Overlay::Lockstep, Overlay::Realtime] {
+            assert!(
+                SafetyConfig::from_toml_str_with(&bad, "t", o).is_err(),
+                "{o:?}"
+            );
+        }
     }
 
     #[test]

@@ -27,7 +27,7 @@ pub use check::{Check, CheckContext};
 pub use config::{
     ActuatorThresholds, Behaviour, CollisionConfig, CollisionThresholds, CommandThresholds,
     ConfigError, ImuThresholds, JointThresholds, LivenessThresholds, OscillationThresholds,
-    SafetyConfig, Thresholds,
+    Overlay, SafetyConfig, Thresholds,
 };
 pub use input::{CommandMode, CommandView, ImuView, InputTracker, JointStateView, TickInput};
 pub use latch::{HaltLatch, LatchState, RearmError};
