@@ -326,6 +326,9 @@ pub struct ControllerTarget {
     max_kd: [f64; N_JOINTS],
     /// Ticks (joint states) run so far, per FSM state after the tick (`FsmState` order).
     pub ticks: [u64; 6],
+    /// Messages decoded and fed so far (joint states, IMU samples, safety statuses, operator
+    /// commands): the generated inputs the controller handled.
+    pub messages: u64,
 }
 
 impl ControllerTarget {
@@ -351,6 +354,7 @@ impl ControllerTarget {
             max_kp,
             max_kd,
             ticks: [0; 6],
+            messages: 0,
         })
     }
 
@@ -488,7 +492,8 @@ impl Target for ControllerTarget {
     fn stats(&self) -> Option<String> {
         let t = &self.ticks;
         Some(format!(
-            "{} controller ticks: PASSIVE {}, STAND {}, BALANCE {}, WALK {}, RUN {}, HALT_DAMPING {}",
+            "{} messages, {} controller ticks: PASSIVE {}, STAND {}, BALANCE {}, WALK {}, RUN {}, HALT_DAMPING {}",
+            self.messages,
             t.iter().sum::<u64>(),
             t[0],
             t[1],
@@ -513,6 +518,7 @@ impl Target for ControllerTarget {
         let mut held_ops: Vec<OperatorCommand> = Vec::with_capacity(16);
         let mut out = JointCommandOut::default();
         for (kind, b) in records(input) {
+            self.messages += 1;
             match kind {
                 KIND_IMU => imu_new = Some(from_bytes(b)),
                 KIND_SAFETY => safety_new.push(from_bytes(b)),
