@@ -74,7 +74,13 @@ pub struct Rig {
     pub bus: ManuallyDrop<Bus>,
     /// hw, imu, safety (and whatever the test adds), stopped on drop.
     pub procs: Procs,
+    /// One rig at a time in a test process: three rigs at once (the tests of one file run in
+    /// parallel) on 2 cores let an actuator watchdog fire, and a test saw fault damping where
+    /// it expected safety's. Released last, after the rig's cleanup.
+    _one: std::sync::MutexGuard<'static, ()>,
 }
+
+static ONE_RIG: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 impl Drop for Rig {
     /// A failed test keeps its logs and configs; a passing one leaves nothing in the temp folder.
@@ -105,6 +111,7 @@ impl Rig {
     /// [`Rig::start`], calling `prepare(lower, upper)` on the chain emulators before any
     /// process starts (e.g. to set faults seen at bring-up).
     pub fn start_with(prepare: impl FnOnce(&Emulator, &Emulator)) -> Rig {
+        let one = ONE_RIG.lock().unwrap_or_else(|e| e.into_inner());
         let safety_bin = sibling("artemis-safety");
         let imu_bin = sibling("artemis-imu");
         let hw_bin = sibling("artemis-hardware");
@@ -200,6 +207,7 @@ impl Rig {
             bus_cfg,
             bus: ManuallyDrop::new(bus),
             procs,
+            _one: one,
         }
     }
 
