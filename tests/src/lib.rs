@@ -64,6 +64,42 @@ pub fn widened_safety(dir: &std::path::Path) -> PathBuf {
     path
 }
 
+/// `config/launch/<name>.toml` with this build's binaries instead of `target/release` and each
+/// `(from, to)` of `edits` replaced (every `from` must occur, so a changed profile fails here
+/// rather than running unedited), written into `dir`; returns its path.
+pub fn launch_profile(name: &str, dir: &std::path::Path, edits: &[(&str, &str)]) -> PathBuf {
+    let path = repo_root().join(format!("config/launch/{name}.toml"));
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    let bins = binary("artemis").parent().unwrap().display().to_string();
+    for (from, to) in [("target/release", bins.as_str())].iter().chain(edits) {
+        assert!(text.contains(from), "{} has no {from:?}", path.display());
+        text = text.replace(from, to);
+    }
+    let out = dir.join(format!("{name}.toml"));
+    std::fs::write(&out, text).unwrap();
+    out
+}
+
+/// `artemis-replay LOG --tol 0` from the repository root; fails the test unless every logged
+/// command is reproduced bit for bit (`MATCH`). Returns the report.
+pub fn assert_replays(log: &std::path::Path) -> String {
+    let out = Command::new(binary("artemis-replay"))
+        .arg(log)
+        .args(["--tol", "0"])
+        .current_dir(repo_root())
+        .output()
+        .expect("artemis-replay");
+    let report = String::from_utf8_lossy(&out.stdout).into_owned();
+    eprintln!("{report}");
+    assert!(
+        out.status.success() && report.contains("MATCH"),
+        "{} does not replay:\n{report}{}",
+        log.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    report
+}
+
 /// Path of a workspace binary in the target folder this test (or `artemis-fault-matrix`) was
 /// built into.
 pub fn binary(name: &str) -> PathBuf {
@@ -204,6 +240,20 @@ impl Stack {
                 .subscriber::<JointState>()
                 .expect("joint state sub"),
         );
+    }
+
+    /// Starts the supervisor (`artemis --run-dir RUN_DIR up --profile PROFILE UP_ARGS…`) as
+    /// process "supervisor" on this stack's bus.
+    pub fn spawn_supervisor(
+        &mut self,
+        run_dir: &std::path::Path,
+        profile: &std::path::Path,
+        up_args: &[&str],
+    ) {
+        let (run, profile) = (run_dir.display().to_string(), profile.display().to_string());
+        let mut args = vec!["--run-dir", &run, "up", "--profile", &profile];
+        args.extend_from_slice(up_args);
+        self.spawn("supervisor", "artemis", &args);
     }
 
     /// Starts binary `bin` with `args` as process `name`; stderr and stdout go to a log file.

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use artemis_integration::{Record, Stack, binary, repo_root, widened_safety};
+use artemis_integration::{Record, Stack, binary, launch_profile, widened_safety};
 use artemis_msgs::{FsmState, SafetyState};
 
 const PROCESSES: [&str; 7] = [
@@ -20,34 +20,25 @@ const PROCESSES: [&str; 7] = [
     "controller",
 ];
 
-/// The profile with this build's binaries, private emulator links and (real time on a shared
-/// machine, debug builds) safety's liveness limits widened.
+/// The profile with this build's binaries, private emulator links, safety's liveness limits
+/// widened (real time on a shared machine, debug builds), and, as `up --no-realtime` leaves the
+/// hardware process its hw.toml `[realtime]`, that off too.
 fn profile(dir: &Path) -> PathBuf {
-    let text =
-        std::fs::read_to_string(repo_root().join("config/launch/hardware-emulated.toml")).unwrap();
-    let bins = binary("artemis").parent().unwrap().display().to_string();
-    for s in ["target/release", "/tmp/artemis-emu-", "config/safety.toml"] {
-        assert!(text.contains(s), "the profile has no {s:?}");
-    }
-    // `up --no-realtime` leaves the hardware process its hw.toml `[realtime]`: off here too.
     let max_missed = r#""--set", "defence.max_missed_cycles=200","#;
-    assert!(text.contains(max_missed));
-    let text = text
-        .replace(
-            max_missed,
-            &format!(
-                r#"{max_missed} "--set", "realtime.priority=0", "--set", "realtime.lock_memory=false","#
-            ),
-        )
-        .replace("target/release", &bins)
-        .replace("/tmp/artemis-emu-", &format!("{}/emu-", dir.display()))
-        .replace(
-            "config/safety.toml",
-            &widened_safety(dir).display().to_string(),
-        );
-    let p = dir.join("hardware-emulated.toml");
-    std::fs::write(&p, text).unwrap();
-    p
+    let no_rt = format!(
+        r#"{max_missed} "--set", "realtime.priority=0", "--set", "realtime.lock_memory=false","#
+    );
+    let emu = format!("{}/emu-", dir.display());
+    let safety = widened_safety(dir).display().to_string();
+    launch_profile(
+        "hardware-emulated",
+        dir,
+        &[
+            (max_missed, no_rt.as_str()),
+            ("/tmp/artemis-emu-", emu.as_str()),
+            ("config/safety.toml", safety.as_str()),
+        ],
+    )
 }
 
 fn cli(run_dir: &Path, args: &[&str]) -> Output {
@@ -65,19 +56,7 @@ fn the_rehearsal_profile_stands_the_emulated_robot_under_safety() {
     let run_dir = s.dir().join("run");
     std::fs::create_dir_all(&run_dir).unwrap();
     let profile = profile(s.dir());
-    let (run_s, profile_s) = (run_dir.display().to_string(), profile.display().to_string());
-    s.spawn(
-        "supervisor",
-        "artemis",
-        &[
-            "--run-dir",
-            &run_s,
-            "up",
-            "--profile",
-            &profile_s,
-            "--no-realtime",
-        ],
-    );
+    s.spawn_supervisor(&run_dir, &profile, &["--no-realtime"]);
     let mut rec = Record::default();
     let end = Instant::now() + Duration::from_secs(120);
     let standing = |r: &Record| {

@@ -8,7 +8,7 @@
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use artemis_integration::{Record, Stack, binary, repo_root};
+use artemis_integration::{Record, Stack, assert_replays, binary, launch_profile};
 use artemis_msgs::{FsmState, ModeRequest, OperatorCommand, SetpointField};
 
 #[test]
@@ -60,19 +60,7 @@ fn artemis_replay_reproduces_a_lockstep_balance_run_bit_for_bit() {
     s.signal("controller", nix::sys::signal::Signal::SIGTERM);
     s.signal("logger", nix::sys::signal::Signal::SIGTERM);
     assert_eq!(s.wait_exit("logger", Duration::from_secs(60)), Some(0));
-    let out = Command::new(binary("artemis-replay"))
-        .arg(&log)
-        .args(["--tol", "0"])
-        .current_dir(repo_root())
-        .output()
-        .expect("artemis-replay");
-    let report = String::from_utf8_lossy(&out.stdout);
-    eprintln!("{report}");
-    assert!(
-        out.status.success() && report.contains("MATCH"),
-        "replay differs:\n{report}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let report = assert_replays(&log);
     // Every command of the run was compared (the controller answers every sim tick).
     let replayed: u64 = report
         .split_whitespace()
@@ -90,39 +78,22 @@ fn the_sim_logged_profile_writes_a_log_that_replays_bit_for_bit() {
     let run_dir = s.dir().join("run");
     std::fs::create_dir_all(&run_dir).unwrap();
     let log = s.dir().join("sim.mcap");
-    let text = std::fs::read_to_string(repo_root().join("config/launch/sim-logged.toml")).unwrap();
-    assert!(text.contains("\"logs/sim.mcap\""));
-    let bins = binary("artemis").parent().unwrap().display().to_string();
-    let profile = s.dir().join("sim-logged.toml");
-    std::fs::write(
-        &profile,
-        text.replace("target/release", &bins).replace(
-            "\"logs/sim.mcap\"",
-            &format!("{:?}", log.display().to_string()),
-        ),
-    )
-    .unwrap();
-    let (run_s, profile_s) = (run_dir.display().to_string(), profile.display().to_string());
-    s.spawn(
-        "supervisor",
-        "artemis",
-        &[
-            "--run-dir",
-            &run_s,
-            "up",
-            "--profile",
-            &profile_s,
-            "--lockstep",
-            "--no-realtime",
-        ],
+    let out = format!("{:?}", log.display().to_string());
+    let profile = launch_profile(
+        "sim-logged",
+        s.dir(),
+        &[("\"logs/sim.mcap\"", out.as_str())],
     );
+    s.spawn_supervisor(&run_dir, &profile, &["--lockstep", "--no-realtime"]);
     let mut rec = Record::default();
     let done = s.run_until(Duration::from_secs(600), &mut rec, |t| t.header.seq >= 4000);
     assert!(done.is_some(), "no tick 4000: {}", s.log("supervisor"));
     let st = rec.controller.last().expect("controller status");
     assert_eq!(st.state(), Ok(FsmState::Balance), "{}", s.log("supervisor"));
     let down = Command::new(binary("artemis"))
-        .args(["--run-dir", &run_s, "down"])
+        .arg("--run-dir")
+        .arg(&run_dir)
+        .arg("down")
         .output()
         .unwrap();
     assert!(
@@ -131,17 +102,5 @@ fn the_sim_logged_profile_writes_a_log_that_replays_bit_for_bit() {
         String::from_utf8_lossy(&down.stderr)
     );
     assert_eq!(s.wait_exit("supervisor", Duration::from_secs(60)), Some(0));
-    let out = Command::new(binary("artemis-replay"))
-        .arg(&log)
-        .args(["--tol", "0"])
-        .current_dir(repo_root())
-        .output()
-        .expect("artemis-replay");
-    let report = String::from_utf8_lossy(&out.stdout);
-    eprintln!("{report}");
-    assert!(
-        out.status.success() && report.contains("MATCH"),
-        "the profile's log does not replay:\n{report}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_replays(&log);
 }

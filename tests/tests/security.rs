@@ -4,7 +4,6 @@
 //! the controller and the operator stream it follows are running.
 
 use std::collections::HashSet;
-use std::os::unix::fs::PermissionsExt;
 use std::time::Duration;
 
 use artemis_integration::{OperatorStream, Record, Stack};
@@ -50,28 +49,6 @@ fn network_listeners() -> HashSet<u64> {
     out
 }
 
-/// Files of the bus `prefix` in /dev/shm and under iceoryx2's root, with their mode bits.
-fn bus_files(prefix: &str) -> Vec<(String, u32)> {
-    let mut seen = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        let mut stack = vec![std::path::PathBuf::from(dir)];
-        while let Some(d) = stack.pop() {
-            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-                let Ok(m) = e.metadata() else { continue };
-                if m.is_dir() {
-                    stack.push(e.path());
-                } else if e.file_name().to_string_lossy().starts_with(prefix) {
-                    seen.push((
-                        e.path().display().to_string(),
-                        m.permissions().mode() & 0o777,
-                    ));
-                }
-            }
-        }
-    }
-    seen
-}
-
 #[test]
 fn the_detector_sees_a_listening_socket() {
     // The check below would pass vacuously if it could not see a listener at all.
@@ -101,7 +78,7 @@ fn a_second_publisher_cannot_command_the_robot_or_change_its_mode() {
         let open = socket_inodes(p.child.id());
         assert!(open.is_disjoint(&listeners), "{} listens", p.name);
     }
-    let files = bus_files(&s.prefix);
+    let files = artemis_bus::bus_files(s.bus.config()).unwrap();
     assert!(files.len() > 10, "{files:?}");
     let open: Vec<_> = files.iter().filter(|(_, m)| m & 0o077 != 0).collect();
     assert!(open.is_empty(), "readable or writable by others: {open:?}");

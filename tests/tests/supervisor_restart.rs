@@ -7,17 +7,8 @@ use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use artemis_integration::{Record, Stack, binary, repo_root};
+use artemis_integration::{Record, Stack, binary, launch_profile};
 use artemis_msgs::{FsmState, SafetyState};
-
-/// config/launch/sim.toml with the binaries of this build instead of target/release.
-fn profile(dir: &Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(repo_root().join("config/launch/sim.toml")).unwrap();
-    let bins = binary("artemis").parent().unwrap().display().to_string();
-    let p = dir.join("sim-test.toml");
-    std::fs::write(&p, text.replace("target/release", &bins)).unwrap();
-    p
-}
 
 struct Sup<'a> {
     run_dir: &'a Path,
@@ -98,21 +89,9 @@ fn controller_restart_through_the_supervisor_stays_passive_until_rearm_and_cycle
     let mut s = Stack::new("sup");
     let run_dir = s.dir().join("run");
     std::fs::create_dir_all(&run_dir).unwrap();
-    let profile = profile(&run_dir);
-    let run_dir_s = run_dir.display().to_string();
-    let profile_s = profile.display().to_string();
-    s.spawn(
-        "supervisor",
-        "artemis",
-        &[
-            "--run-dir",
-            &run_dir_s,
-            "up",
-            "--profile",
-            &profile_s,
-            "--lockstep",
-        ],
-    );
+    // config/launch/sim.toml with the binaries of this build.
+    let profile = launch_profile("sim", &run_dir, &[]);
+    s.spawn_supervisor(&run_dir, &profile, &["--lockstep"]);
     let sup = Sup { run_dir: &run_dir };
     let mut rec = Record::default();
 

@@ -106,7 +106,6 @@ fn main() {
         .subscriber::<JointCommand>()
         .unwrap_or_else(|e| fail(e))
         .single_publisher(artemis_bus::COMMAND_HANDOVER);
-    let mut foreign_warned = 0u64;
     let mut sub_safety = bus.subscriber::<SafetyStatus>().unwrap_or_else(|e| fail(e));
 
     let shared = Arc::new(Mutex::new(Shared {
@@ -188,9 +187,7 @@ fn main() {
                 );
             }
         }
-        let foreign = sub_cmd.foreign();
-        if foreign.is_power_of_two() && foreign != foreign_warned {
-            foreign_warned = foreign;
+        if let Some(foreign) = sub_cmd.foreign_to_report() {
             eprintln!(
                 "artemis-hardware: ignoring joint_command from a second publisher ({foreign} samples)"
             );

@@ -17,7 +17,7 @@ mod wire;
 
 use artemis_bus::{Bus, monotonic_ns};
 use artemis_msgs::{
-    ControllerStatus, ImuSample, JointCommand, JointState, OperatorCommand, SafetyStatus,
+    ControllerStatus, ImuSample, JointCommand, JointState, Message, OperatorCommand, SafetyStatus,
 };
 use artemis_safety::{
     InputTracker, JointLimits, Overlay, Quantity, Rule, SafetyConfig, SafetySuite, Subject, Trip,
@@ -166,7 +166,6 @@ fn run() -> Result<(), String> {
         .map_err(|x| e(&x))?
         .single_publisher(artemis_bus::OPERATOR_HANDOVER);
     let mut status_pub = bus.publisher::<SafetyStatus>().map_err(|x| e(&x))?;
-    let mut foreign_warned = 0u64;
     let wakeup = bus.wakeup::<JointState>().map_err(|x| e(&x))?;
     let cmd_wakeup = bus.wakeup::<JointCommand>().map_err(|x| e(&x))?;
     let command_wait =
@@ -294,12 +293,16 @@ fn run() -> Result<(), String> {
                     rearm = true;
                 }
             }
-            let foreign = cmd_sub.foreign() + ctl_sub.foreign() + op_sub.foreign();
-            if foreign.is_power_of_two() && foreign != foreign_warned {
-                foreign_warned = foreign;
-                eprintln!(
-                    "artemis-safety: ignoring {foreign} samples from a second publisher on joint_command, controller_status or operator_command"
-                );
+            for (service, foreign) in [
+                (JointCommand::SERVICE, cmd_sub.foreign_to_report()),
+                (ControllerStatus::SERVICE, ctl_sub.foreign_to_report()),
+                (OperatorCommand::SERVICE, op_sub.foreign_to_report()),
+            ] {
+                if let Some(n) = foreign {
+                    eprintln!(
+                        "artemis-safety: ignoring {n} samples from a second publisher on {service}"
+                    );
+                }
             }
             if let Some(js) = &js {
                 warnings.update(&js.error, |j, bits, last| {

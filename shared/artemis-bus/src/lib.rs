@@ -305,6 +305,29 @@ fn restrict_node_counter(prefix: &str) {
     }
 }
 
+/// Every file of the bus `config` (its prefix): shared memory in /dev/shm, node files and event
+/// sockets under iceoryx2's root, each with its permission bits (`mode & 0o777`). For checks
+/// that the bus is owner-only, and for finding leftovers.
+pub fn bus_files(config: &BusConfig) -> Result<Vec<(std::path::PathBuf, u32)>, BusConfigError> {
+    use std::os::unix::fs::PermissionsExt;
+    let root = config.iceoryx_config()?.global.root_path().to_string();
+    let mut seen = Vec::new();
+    for dir in [SHM_DIR, root.as_str()] {
+        let mut stack = vec![std::path::PathBuf::from(dir)];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+                let Ok(m) = e.metadata() else { continue };
+                if m.is_dir() {
+                    stack.push(e.path());
+                } else if e.file_name().to_string_lossy().starts_with(&config.prefix) {
+                    seen.push((e.path(), m.permissions().mode() & 0o777));
+                }
+            }
+        }
+    }
+    Ok(seen)
+}
+
 /// Removes what iceoryx2 keeps of a bus (prefix and root) once none of its nodes is left: the
 /// per-bus node counter (`<prefix>…node.<version>.global_mgmt` in /dev/shm), which iceoryx2
 /// creates with the first node and never removes. With a fresh prefix per test run they pile

@@ -249,6 +249,8 @@ struct SinglePublisher {
     followed: Option<(u128, Instant)>,
     foreign: u64,
     handovers: u64,
+    /// `foreign` when last returned by [`Subscriber::foreign_to_report`].
+    reported: u64,
 }
 
 impl<M: Message> Subscriber<M> {
@@ -285,6 +287,7 @@ impl<M: Message> Subscriber<M> {
             followed: None,
             foreign: 0,
             handovers: 0,
+            reported: 0,
         });
         self
     }
@@ -293,6 +296,17 @@ impl<M: Message> Subscriber<M> {
     /// ([`Subscriber::single_publisher`]).
     pub fn foreign(&self) -> u64 {
         self.single.map_or(0, |s| s.foreign)
+    }
+
+    /// The foreign-sample count when it has reached a new power of two since the last call
+    /// (1, 2, 4, 8, …), else `None`: when a process should warn, without flooding its log.
+    pub fn foreign_to_report(&mut self) -> Option<u64> {
+        let s = self.single.as_mut()?;
+        let due = s.foreign.is_power_of_two() && s.foreign != s.reported;
+        due.then(|| {
+            s.reported = s.foreign;
+            s.foreign
+        })
     }
 
     /// Times a new publisher was followed after the previous one fell silent (the first one

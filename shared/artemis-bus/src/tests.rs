@@ -239,6 +239,9 @@ fn a_single_publisher_subscriber_ignores_a_second_publisher_until_the_first_fall
     }
     assert_eq!(got, [1, 2]);
     assert_eq!((sub.foreign(), sub.handovers(), sub.rejected()), (2, 0, 0));
+    // Reported once per power of two, so a process warns without flooding its log.
+    assert_eq!(sub.foreign_to_report(), Some(2));
+    assert_eq!(sub.foreign_to_report(), None);
     // A subscriber without the rule (the logger) sees both.
     assert_eq!(std::iter::from_fn(|| plain.receive().unwrap()).count(), 4);
 
@@ -254,7 +257,6 @@ fn a_single_publisher_subscriber_ignores_a_second_publisher_until_the_first_fall
 
 #[test]
 fn every_file_of_a_bus_is_owner_only() {
-    use std::os::unix::fs::PermissionsExt;
     let cfg = BusConfig::unique_for_test("perm");
     let bus = Bus::open("perm_node", &cfg).unwrap();
     let mut publisher = bus.publisher::<JointCommand>().unwrap();
@@ -263,21 +265,7 @@ fn every_file_of_a_bus_is_owner_only() {
     publisher.publish(&JointCommand::default()).unwrap();
     assert!(subscriber.receive().unwrap().is_some());
     // Shared memory in /dev/shm; node files and event sockets under iceoryx2's root.
-    let root = cfg.iceoryx_config().unwrap().global.root_path().to_string();
-    let mut seen = Vec::new();
-    for dir in ["/dev/shm", root.as_str()] {
-        let mut stack = vec![std::path::PathBuf::from(dir)];
-        while let Some(d) = stack.pop() {
-            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-                let m = e.metadata().unwrap();
-                if m.is_dir() {
-                    stack.push(e.path());
-                } else if e.file_name().to_string_lossy().starts_with(&cfg.prefix) {
-                    seen.push((e.path(), m.permissions().mode() & 0o777));
-                }
-            }
-        }
-    }
+    let seen = bus_files(&cfg).unwrap();
     assert!(
         seen.iter()
             .any(|(p, _)| p.to_string_lossy().ends_with(".global_mgmt")),

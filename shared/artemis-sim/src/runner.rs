@@ -138,8 +138,6 @@ pub struct SimRunner {
     imu_pub: Publisher<ImuSample>,
     gt_pub: Publisher<SimGroundTruth>,
     cmd_sub: Subscriber<JointCommand>,
-    /// Foreign-command count last warned about.
-    foreign_warned: u64,
     cmd_wake: Wakeup,
     safety_sub: Subscriber<SafetyStatus>,
     safety_wake: Wakeup,
@@ -217,7 +215,6 @@ impl SimRunner {
             cmd_sub: bus
                 .subscriber()?
                 .single_publisher(artemis_bus::COMMAND_HANDOVER),
-            foreign_warned: 0,
             cmd_wake: bus.wakeup::<JointCommand>()?,
             safety_sub: bus.subscriber()?,
             safety_wake: bus.wakeup::<SafetyStatus>()?,
@@ -406,10 +403,8 @@ impl SimRunner {
             answered |= c.source_seq == k;
             let _ = self.guard.offer_command(&c, k);
         }
-        let foreign = self.cmd_sub.foreign();
-        if foreign > 0 && foreign.is_power_of_two() && foreign != self.foreign_warned {
-            // Rare, so a message (and its allocation) is acceptable; then at 2, 4, 8, … .
-            self.foreign_warned = foreign;
+        if let Some(foreign) = self.cmd_sub.foreign_to_report() {
+            // Rare, so a message (and its allocation) is acceptable.
             eprintln!(
                 "artemis-sim: ignoring joint_command from a second publisher ({foreign} samples): commands are taken from the controller first heard until it is silent for {:?}",
                 artemis_bus::COMMAND_HANDOVER
