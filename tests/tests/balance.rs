@@ -152,22 +152,25 @@ fn true_com(truth: &[SimGroundTruth], joints: &[JointState]) -> Vec<(u64, [f64; 
         .collect()
 }
 
-/// Ground-truth sole positions `[left, right]` at the first recorded tick at or after `tick`.
+/// Ground-truth sole positions `[left, right]` at the first tick at or after `tick` for which
+/// both the joint state and the ground truth were recorded (the recorder may miss a sample of
+/// one of them; a CI run once had no ground truth for the first joint state).
 fn soles_at(r: &Run, tick: u64) -> [[f64; 3]; 2] {
     let model = artemis_model::load_default().expect("model");
     let mut data = artemis_model::Data::new(&model);
-    let j = r
+    let (j, t) = r
         .rec
         .joints
         .iter()
-        .find(|j| j.header.seq >= tick)
-        .expect("joint state");
-    let t = r
-        .rec
-        .truth
-        .iter()
-        .find(|t| t.header.seq == j.header.seq)
-        .expect("ground truth");
+        .filter(|j| j.header.seq >= tick)
+        .find_map(|j| {
+            r.rec
+                .truth
+                .iter()
+                .find(|t| t.header.seq == j.header.seq)
+                .map(|t| (j, t))
+        })
+        .expect("a joint state and ground truth of the same tick");
     let mut q = model.neutral();
     q[..3].copy_from_slice(&t.base_position);
     q[3..7].copy_from_slice(&t.base_quat);
