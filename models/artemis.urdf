@@ -152,8 +152,8 @@
       <inertia ixx="0.0007" ixy="0" ixz="-0.0001" iyy="0.0122" iyz="0" izz="0.0125"/>
     </inertial>
     <visual>
-      <origin xyz="0.1875 0 0" rpy="0 1.570796326795 0"/>
-      <geometry><cylinder radius="0.035" length="0.375"/></geometry>
+      <origin xyz="0.17 0 0" rpy="0 1.570796326795 0"/>
+      <geometry><cylinder radius="0.035" length="0.34"/></geometry>
       <material name="shell"/>
     </visual>
     <visual>
@@ -162,20 +162,20 @@
       <material name="shell"/>
     </visual>
     <visual>
-      <origin xyz="0.375 0 0" rpy="0 0 0"/>
+      <origin xyz="0.34 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
       <material name="shell"/>
     </visual>
     <collision>
-      <origin xyz="0.1875 0 0" rpy="0 1.570796326795 0"/>
-      <geometry><cylinder radius="0.035" length="0.375"/></geometry>
+      <origin xyz="0.17 0 0" rpy="0 1.570796326795 0"/>
+      <geometry><cylinder radius="0.035" length="0.34"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
     </collision>
     <collision>
-      <origin xyz="0.375 0 0" rpy="0 0 0"/>
+      <origin xyz="0.34 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
     </collision>
   </link>
@@ -378,8 +378,8 @@
       <inertia ixx="0.0007" ixy="0" ixz="0.0001" iyy="0.0122" iyz="0" izz="0.0125"/>
     </inertial>
     <visual>
-      <origin xyz="0.1875 0 0" rpy="0 1.570796326795 0"/>
-      <geometry><cylinder radius="0.035" length="0.375"/></geometry>
+      <origin xyz="0.17 0 0" rpy="0 1.570796326795 0"/>
+      <geometry><cylinder radius="0.035" length="0.34"/></geometry>
       <material name="shell"/>
     </visual>
     <visual>
@@ -388,20 +388,20 @@
       <material name="shell"/>
     </visual>
     <visual>
-      <origin xyz="0.375 0 0" rpy="0 0 0"/>
+      <origin xyz="0.34 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
       <material name="shell"/>
     </visual>
     <collision>
-      <origin xyz="0.1875 0 0" rpy="0 1.570796326795 0"/>
-      <geometry><cylinder radius="0.035" length="0.375"/></geometry>
+      <origin xyz="0.17 0 0" rpy="0 1.570796326795 0"/>
+      <geometry><cylinder radius="0.035" length="0.34"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
     </collision>
     <collision>
-      <origin xyz="0.375 0 0" rpy="0 0 0"/>
+      <origin xyz="0.34 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.035"/></geometry>
     </collision>
   </link>

@@ -42,7 +42,7 @@
             <body name="left_tibia" pos="0.375 0 0.01735" quat="1 0 0 0">
               <joint name="left_knee_pitch" axis="0 0 1" range="0.375 2.82" armature="0.0882"/>
               <inertial pos="0.12 -0.0211 -0.0011" mass="1.1257" fullinertia="0.0007 0.0122 0.0125 0 -0.0001 0"/>
-              <geom class="collision" name="left_tibia_geom" type="capsule" fromto="0 0 0 0.375 0 0" size="0.035"/>
+              <geom class="collision" name="left_tibia_geom" type="capsule" fromto="0 0 0 0.34 0 0" size="0.035"/>
               <body name="left_foot" pos="0.375 0 0" quat="1 0 0 0">
                 <joint name="left_ankle_pitch" axis="0 0 1" range="-1.25 0.64" armature="0.0195"/>
                 <inertial pos="0.0269 -0.0244 0.0002" mass="0.1342" fullinertia="0.0002 0.00001 0.0002 0 0 0"/>
@@ -70,7 +70,7 @@
             <body name="right_tibia" pos="0.375 0 -0.01735" quat="1 0 0 0">
               <joint name="right_knee_pitch" axis="0 0 1" range="0.375 2.82" armature="0.0882"/>
               <inertial pos="0.12 -0.0211 0.0011" mass="1.1257" fullinertia="0.0007 0.0122 0.0125 0 0.0001 0"/>
-              <geom class="collision" name="right_tibia_geom" type="capsule" fromto="0 0 0 0.375 0 0" size="0.035"/>
+              <geom class="collision" name="right_tibia_geom" type="capsule" fromto="0 0 0 0.34 0 0" size="0.035"/>
               <body name="right_foot" pos="0.375 0 0" quat="1 0 0 0">
                 <joint name="right_ankle_pitch" axis="0 0 1" range="-1.25 0.64" armature="0.0195"/>
                 <inertial pos="0.0269 -0.0244 -0.0002" mass="0.1342" fullinertia="0.0002 0.00001 0.0002 0 0 0"/>

@@ -406,10 +406,18 @@ pub fn describe(tables: &Tables) -> Result<Description, GenError> {
                         cap.to_child, c.link
                     ))
                 })?;
+            let t = child.placement.t;
+            let length = t.norm();
+            if !(cap.stop_short >= 0.0 && cap.stop_short < length) {
+                return Err(inc(format!(
+                    "`{}`: stop_short {} m must be >= 0 and below the segment's {length:.4} m",
+                    c.link, cap.stop_short
+                )));
+            }
             (
                 Shape::Capsule {
                     a: Vec3::zeros(),
-                    b: child.placement.t,
+                    b: t * (1.0 - cap.stop_short / length),
                     radius: cap.radius,
                 },
                 false,

@@ -133,6 +133,10 @@ pub struct CapsuleRow {
     pub to_child: String,
     /// Radius [m].
     pub radius: f64,
+    /// The segment ends this far short of the child frame [m], so the rounded end can stop at
+    /// the child's joint instead of reaching one radius past it.
+    #[serde(default)]
+    pub stop_short: f64,
 }
 
 /// The line foot.

@@ -168,6 +168,29 @@ fn bad_tables_give_clear_errors() {
     ))
     .unwrap_err();
     assert!(err.to_string().contains("neck_tilt"), "{err}");
+    let err = generate(&text.replacen("stop_short = 0.035", "stop_short = 0.5", 1)).unwrap_err();
+    assert!(
+        err.to_string().contains("left_tibia") && err.to_string().contains("stop_short"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_tibia_capsule_ends_at_the_ankle_axis() {
+    // One radius short of the foot frame, so its rounded end reaches the ankle axis and no
+    // further: the sole line is 4 cm below that axis, clear of the box edges a foot steps on.
+    let out = generate(&tables_text()).unwrap();
+    for side in ["left", "right"] {
+        let geom = out
+            .mjcf
+            .lines()
+            .find(|l| l.contains(&format!("name=\"{side}_tibia_geom\"")))
+            .unwrap_or_else(|| panic!("no {side}_tibia_geom"));
+        assert!(
+            geom.contains("fromto=\"0 0 0 0.34 0 0\"") && geom.contains("size=\"0.035\""),
+            "{geom}"
+        );
+    }
 }
 
 #[test]
