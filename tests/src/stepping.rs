@@ -129,9 +129,16 @@ impl Session {
                 t.header.seq
             );
             assert_eq!(
-                t.non_foot_contacts, 0,
-                "fell: a link other than the feet touches the ground on tick {}",
-                t.header.seq
+                t.non_foot_contacts,
+                0,
+                "fell: a link other than the feet touches the ground on tick {} (the sim log names it): {}",
+                t.header.seq,
+                self.s
+                    .log("sim")
+                    .lines()
+                    .filter(|l| l.contains("touches the ground"))
+                    .collect::<Vec<_>>()
+                    .join("; ")
             );
             // Limbs collide in the sim as on the robot: a swing through the other leg shows.
             assert_eq!(

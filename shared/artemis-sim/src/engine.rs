@@ -546,13 +546,19 @@ impl MujocoSim {
     /// floor and scene terrain) after the last step: the "fell" criterion of the walking
     /// tests. Allocation-free.
     pub fn non_foot_ground_contacts(&self) -> u32 {
+        self.ground_contacts_off_the_feet().0
+    }
+
+    /// [`MujocoSim::non_foot_ground_contacts`], and the body of the first one (a name by
+    /// [`MujocoSim::body_name`]). Allocation-free.
+    pub fn ground_contacts_off_the_feet(&self) -> (u32, Option<usize>) {
         let bodyid = self.data.model().geom_bodyid();
         let is_foot = |b: usize| {
             self.body_names
                 .get(b)
                 .is_some_and(|n| n == "left_foot" || n == "right_foot")
         };
-        let mut n = 0;
+        let (mut n, mut first) = (0, None);
         for c in self.data.contact() {
             let (Some(&b1), Some(&b2)) = (
                 bodyid.get(c.geom[0] as usize),
@@ -566,9 +572,10 @@ impl MujocoSim {
             };
             if other != 0 && !is_foot(other) {
                 n += 1;
+                first.get_or_insert(other);
             }
         }
-        n
+        (n, first)
     }
 
     /// Contacts between two robot links after the last step, and the bodies of the first one

@@ -150,6 +150,8 @@ pub struct SimRunner {
     await_rearm: RearmWait,
     /// Robot links touched each other after the last step.
     touching: bool,
+    /// A link other than the feet touched the ground after the last step.
+    grounded: bool,
     controller: PeerWait,
     safety: PeerWait,
     tick: u64,
@@ -224,6 +226,7 @@ impl SimRunner {
             start,
             await_rearm: RearmWait::No,
             touching: false,
+            grounded: false,
             controller: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             safety: PeerWait::new(cfg.lockstep.max_consecutive_misses),
             tick: 1,
@@ -586,6 +589,18 @@ impl SimRunner {
             );
         }
         self.touching = n > 0;
+        // Likewise when a link other than the feet starts touching the ground or the terrain.
+        let (n, link) = self.sim.ground_contacts_off_the_feet();
+        if n > 0
+            && !self.grounded
+            && let Some(b) = link
+        {
+            eprintln!(
+                "artemis-sim: tick {k}: {} touches the ground ({n} contacts)",
+                self.sim.body_name(b)
+            );
+        }
+        self.grounded = n > 0;
         self.pusher.after_step(&mut self.sim);
         self.sim.applied_torque(&mut self.tau);
         if self.held {
