@@ -26,7 +26,7 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
     r.run_to(at(IN_PLACE));
     r.assert_walking(t0, at(IN_PLACE), FsmState::Walk);
     let steps = r.touchdowns(t0, at(IN_PLACE));
-    // Swing time 0.45 s, one foot at a time: ~133 touchdowns in 60 s.
+    // Swing time 0.35 s, one foot at a time: ~170 touchdowns in 60 s.
     assert!(steps >= 120, "{steps} touchdowns in {IN_PLACE} s");
     let v = r.mean_velocity(at(IN_PLACE - 30.0), at(IN_PLACE));
     assert!(
@@ -76,8 +76,8 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
 
 /// Forward speed held for 20 s in CI (ramped at the `[walk.commands]` slew limit). With a
 /// 0.45 s swing throughout, 0.6 m/s came within 0.001 rad of the hip roll limit or tripped the
-/// thigh-forearm self-collision margin; since the swing quickens with speed
-/// (`[walk.gait] fast_swing_time`, 0.35 s from 0.6 m/s) CI holds 0.8 (docs/LOCOMOTION.md).
+/// thigh-forearm self-collision margin; with the 0.35 s swing CI holds 0.8
+/// (docs/LOCOMOTION.md).
 const TOP_SPEED: f64 = 0.8;
 /// Largest impulse survived while stepping in place, at random gait phase and direction:
 /// `PUSH_N` for 0.1 s at the pelvis (README, "Walking").
@@ -145,4 +145,48 @@ fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
             .ok()
     });
     assert_eq!(applied, Some(4), "pushes applied per the sim: {log}");
+}
+
+/// Blind walking over unseen obstacles (Figure 4.8): the `boxes-low` scene, 40 boxes 1–2 cm
+/// high over x in [0.5, 4] m, walked at 0.2 m/s. The controller gets no terrain data; it
+/// meets each box as an early touchdown, or as a mid-sole contact the force sensors miss.
+/// With the committed configuration 16 of 16 runs crossed (the operator stream's wall-clock
+/// timing varies the run; docs/LOCOMOTION.md, "Blind walking over the box field").
+#[test]
+fn walks_blind_across_the_box_field() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut r = Session::from_stack(artemis_integration::Stack::start_lockstep(
+        "walkboxes",
+        200_000,
+        &["--scene", "boxes-low"],
+    ));
+    r.velocity(0.0, 0.0, 0.0);
+    r.run_to(6000);
+    let t0 = r.first_tick_in(FsmState::Walk);
+    let at = |s: f64| t0 + (s * 1000.0) as u64;
+    r.run_to(at(2.0));
+    r.velocity(0.2, 0.0, 0.0);
+    // The boxes end by x = 4.25 m (centres up to 4 m, half-diagonals up to 0.25 m).
+    r.run_to(at(30.0));
+    r.assert_walking(t0, at(30.0), FsmState::Walk);
+    // Through the field, not around it: the boxes span |y| < 1 m.
+    let widest = r
+        .truth(t0, at(30.0))
+        .iter()
+        .map(|g| g.base_position[1].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        widest < 0.8,
+        "left the field sideways: |y| up to {widest:.2} m"
+    );
+    let last = *r.truth(at(29.9), at(30.0)).last().expect("ground truth");
+    eprintln!(
+        "box field: pelvis at x {:.2} y {:.2} after 30 s",
+        last.base_position[0], last.base_position[1]
+    );
+    assert!(
+        last.base_position[0] > 4.3,
+        "did not cross the field: pelvis at {:?}",
+        last.base_position
+    );
 }

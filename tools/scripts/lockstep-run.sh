@@ -1,4 +1,4 @@
-# Sourced by tools/balance-run.sh and tools/walk-run.sh: a logged lockstep run of a launch
+# Sourced by tools/balance-run.sh, tools/walk-run.sh and the other *-run.sh scripts: a logged lockstep run of a launch
 # profile through the supervisor, timed in sim ticks, then its analysis.
 # The caller has cd'ed to the repository root and set `log` (the MCAP to keep) and `name`.
 run="$(mktemp -d)"
@@ -6,9 +6,12 @@ export ARTEMIS_IOX_PREFIX="${name}$$_"
 sup=(target/release/artemis --run-dir "$run")
 probe=(target/release/artemis-bus-probe)
 
-# Starts profile $1 in lockstep; the process set goes down on any exit.
+# Starts profile $1 in lockstep (further arguments go to `artemis up`, e.g. `--scene NAME`);
+# the process set goes down on any exit.
 lockstep_up() {
-    "${sup[@]}" up --lockstep --profile "$1" --quiet >"$run/up.log" 2>&1 &
+    local profile="$1"
+    shift
+    "${sup[@]}" up --lockstep --profile "$profile" --quiet "$@" >"$run/up.log" 2>&1 &
     up_pid=$!
     trap '"${sup[@]}" down >/dev/null 2>&1 || true; wait "$up_pid" 2>/dev/null || true' EXIT
 }

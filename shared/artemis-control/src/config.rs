@@ -123,6 +123,9 @@ struct WalkFile {
     height_rate: f64,
     stride_velocity_gain: f64,
     max_velocity_correction: f64,
+    early_touchdown_com_weight: f64,
+    blocked_touchdown_phase: f64,
+    blocked_touchdown_height: f64,
     #[serde(default)]
     posture: BTreeMap<String, f64>,
     commands: artemis_locomotion::commands::CommandConfig,
@@ -159,6 +162,16 @@ pub struct WalkConfig {
     pub stride_velocity_gain: f64,
     /// Bound of that correction [m/s].
     pub max_velocity_correction: f64,
+    /// Weight of the CoM x-y task in the double support that follows an early touchdown
+    /// (walking), where the lateral reference is the pendulum about the foot that is still to
+    /// lift off (0: the Walking column's weight, which lets the double support stop the sway).
+    pub early_touchdown_com_weight: f64,
+    /// Walking, a swing past this phase whose foot is held above its reference by more than
+    /// `blocked_touchdown_height` [m] while the residual estimator sees a contact has touched
+    /// down (a mid-sole landing on an edge, which neither force sensor feels).
+    pub blocked_touchdown_phase: f64,
+    /// See `blocked_touchdown_phase` [m].
+    pub blocked_touchdown_height: f64,
     /// Arm and head posture targets in WALK: the standing posture with `[walk] posture`'s
     /// overrides (arms held wider, clear of the swinging thighs).
     pub posture: [f64; N_JOINTS],
@@ -421,6 +434,27 @@ impl ControllerConfig {
                 return Err(invalid(key.into(), format!("{v} must be > 0")));
             }
         }
+        if !(w.early_touchdown_com_weight.is_finite() && w.early_touchdown_com_weight >= 0.0) {
+            return Err(invalid(
+                "walk.early_touchdown_com_weight".into(),
+                format!("{} must be finite and >= 0", w.early_touchdown_com_weight),
+            ));
+        }
+        if !(0.0..=1.0).contains(&w.blocked_touchdown_phase) {
+            return Err(invalid(
+                "walk.blocked_touchdown_phase".into(),
+                format!(
+                    "{} must be a swing phase in [0, 1]",
+                    w.blocked_touchdown_phase
+                ),
+            ));
+        }
+        if !(w.blocked_touchdown_height.is_finite() && w.blocked_touchdown_height >= 0.0) {
+            return Err(invalid(
+                "walk.blocked_touchdown_height".into(),
+                format!("{} must be finite and >= 0 m", w.blocked_touchdown_height),
+            ));
+        }
         if !(0.0..=1.0).contains(&w.stride_velocity_gain) {
             return Err(invalid(
                 "walk.stride_velocity_gain".into(),
@@ -556,6 +590,9 @@ impl ControllerConfig {
                 height_rate: w.height_rate,
                 stride_velocity_gain: w.stride_velocity_gain,
                 max_velocity_correction: w.max_velocity_correction,
+                early_touchdown_com_weight: w.early_touchdown_com_weight,
+                blocked_touchdown_phase: w.blocked_touchdown_phase,
+                blocked_touchdown_height: w.blocked_touchdown_height,
                 posture: walk_posture,
                 commands: w.commands,
                 gait: w.gait,

@@ -12,8 +12,12 @@
 //!   the next swing is the last one and lands beyond the capture point;
 //! - **stopped**: both feet down; the controller hands back to BALANCE.
 //!
-//! The controller is blind: the ground height is the stance foot's estimated height at its
-//! touchdown, and each footstep is planned at that height.
+//! The controller is blind. The ground height is the stance foot's estimated height at its
+//! touchdown, and the CoM height follows it at `height_rate`. Each footstep is planned at the
+//! lowest recent foothold, so an obstacle shows up as an early touchdown: the double
+//! support that follows keeps the sideways sway going (`early_touchdown_com_weight`). A
+//! mid-sole landing on an edge, which neither force sensor feels, is found from the residual
+//! and the swing tracking (`blocked_touchdown_*`).
 
 use artemis_estimation::StateEstimate;
 use artemis_estimation::lie::{quat_xyzw_to_matrix, roll_pitch_yaw};
@@ -32,6 +36,10 @@ use crate::config::{RunConfig, WalkConfig};
 use crate::reference::{Generalized, JointReferences};
 use crate::stand::min_jerk;
 use crate::{JointCommandOut, PlanInput};
+
+/// Touchdowns remembered for the footstep height (two strides): blind, the floor is taken as
+/// no higher than the lowest recent foothold.
+const FOOTHOLD_MEMORY: usize = 4;
 
 /// Where WALK is (`ControllerStatus::walk_phase` carries it as its discriminant).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -133,7 +141,11 @@ pub struct Walk {
     phase_since: f64,
     first_swing: usize,
     stance_points: [Vec3; 4],
+    /// Heights of the last `FOOTHOLD_MEMORY` touchdowns, newest at `foothold_next - 1`.
+    footholds: [f64; FOOTHOLD_MEMORY],
+    foothold_next: usize,
     ground_z: f64,
+    com_ground: f64,
     heading: f64,
     height: f64,
     nominal_height: f64,
@@ -189,7 +201,10 @@ impl Walk {
             phase_since: 0.0,
             first_swing: 0,
             stance_points: [Vec3::zeros(); 4],
+            footholds: [0.0; FOOTHOLD_MEMORY],
+            foothold_next: 0,
             ground_z: 0.0,
+            com_ground: 0.0,
             heading: 0.0,
             height: 0.0,
             nominal_height: 0.0,
@@ -247,6 +262,45 @@ impl Walk {
         }
     }
 
+    /// The height each footstep is planned at: the lowest of the last `FOOTHOLD_MEMORY`
+    /// touchdowns and the feet down now. Blind, the ground ahead is unknown; aimed low, a
+    /// higher ground only brings the touchdown forward (handled), where aimed at a box top the
+    /// foot would still be in the air at the end of the swing on the floor beyond it. With
+    /// the feet alone (both on boxes), the swing aimed at a box top, the floor beyond came
+    /// late and the robot fell sideways (lockstep, 0.3 m/s).
+    fn footstep_height(&self) -> f64 {
+        self.stance_points
+            .iter()
+            .map(|p| p.z)
+            .chain(self.footholds)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// A touchdown the force sensors miss: late in its swing (from `blocked_touchdown_phase`)
+    /// the foot is held above its swing reference by more than `blocked_touchdown_height`
+    /// while the residual estimator (Eq. 3.1) sees a contact. A foot that lands mid-sole on an
+    /// edge loads neither the toe nor the heel sensor, and its swing ran on into the late
+    /// extension. The residual alone, late in the swing, also fired in the air (at 0.8 m/s on
+    /// flat ground the feet then landed a centimetre early and the gait widened); a foot in
+    /// the air follows its reference, a blocked one stays above it.
+    fn blocked_swing(
+        &self,
+        f: usize,
+        time: f64,
+        st: &artemis_wbc::WbcState,
+        est: &StateEstimate,
+    ) -> bool {
+        let c = &self.config;
+        let t = self.gait.timing(f);
+        if !(t.swinging && t.swing_phase >= c.blocked_touchdown_phase) {
+            return false;
+        }
+        let above = st.soles[f].z - self.swing[f].sample(time).pos[2];
+        let residual =
+            est.contact.residual_contact[2 * f] || est.contact.residual_contact[2 * f + 1];
+        residual && above > c.blocked_touchdown_height
+    }
+
     fn set_phase(&mut self, phase: WalkPhase, time: f64) {
         self.phase = phase;
         self.phase_since = time;
@@ -257,9 +311,11 @@ impl Walk {
         let time = p.inputs.time;
         self.stance_points = st.points;
         self.ground_z = st.points.iter().map(|x| x.z).sum::<f64>() / 4.0;
+        self.footholds = [self.ground_z; FOOTHOLD_MEMORY];
         let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
         self.heading = rpy[2];
         self.height = st.com.z - self.ground_z;
+        self.com_ground = self.ground_z;
         self.nominal_height = self.height;
         self.filter.reset([rpy[0], rpy[1], 0.0]);
         self.gait = GaitScheduler::new(self.config.gait);
@@ -397,7 +453,15 @@ impl Walk {
         let flight_gait = self.gait.has_flights();
         let running_set = flight_gait || (self.ran && !stop);
         if matches!(self.phase, WalkPhase::Stepping | WalkPhase::Stopping) {
-            let contact = est.contact.foot_contact;
+            let mut contact = est.contact.foot_contact;
+            // Not with the running settings (RUN, and WALK after RUN): their swing foot lags
+            // its reference late in the swing, and the rule then put it down in the air (6
+            // flights in 4 s walking after RUN, lockstep).
+            if !running_set {
+                for (f, down) in contact.iter_mut().enumerate() {
+                    *down |= self.blocked_swing(f, time, &st, est);
+                }
+            }
             // A touchdown and the next lift-off may fall on one step.
             for _ in 0..2 {
                 let Some(ev) = self.gait.update(time, contact) else {
@@ -432,6 +496,8 @@ impl Walk {
                             self.stance_points[k].z = z;
                         }
                         self.ground_z = z;
+                        self.footholds[self.foothold_next] = z;
+                        self.foothold_next = (self.foothold_next + 1) % FOOTHOLD_MEMORY;
                         self.stride_feedback(st.com, time, cmd.velocity, running_set);
                         if self.phase == WalkPhase::Stopping
                             && capture_point_inside(
@@ -479,7 +545,7 @@ impl Walk {
                     heading,
                     [cmd.velocity[0] * stride, side * c.footstep.step_width],
                 );
-                let target = [base[0] + d[0], base[1] + d[1], self.ground_z];
+                let target = [base[0] + d[0], base[1] + d[1], self.footstep_height()];
                 let _ = self.swing[f].update(time, target, heading);
                 swing_solve_time += self.swing[f].last_solve_time;
                 swing_ref[f] = Some(self.swing_ref(f, time));
@@ -516,11 +582,12 @@ impl Walk {
             } else {
                 &self.planner
             };
-            let fs = if self.phase == WalkPhase::Stopping {
+            let mut fs = if self.phase == WalkPhase::Stopping {
                 planner.plan_capture(&inp, c.stop_margin)
             } else {
                 planner.plan(&inp)
             };
+            fs.position[2] = self.footstep_height();
             // On a solver failure the previous trajectory is kept.
             let _ = self.swing[f].update(time, fs.position, fs.yaw);
             swing_solve_time += self.swing[f].last_solve_time;
@@ -530,6 +597,10 @@ impl Walk {
             self.footstep = Some(fs);
         }
 
+        // The CoM height follows the ground under the stance foot at `height_rate`: raised by
+        // a whole box height in one tick, the CoM lifted the other foot off the floor.
+        let r = c.height_rate * dt;
+        self.com_ground += (self.ground_z - self.com_ground).clamp(-r, r);
         // Step 6: CoM height (constant at LOP 1, Eqs. 3.33–3.41 otherwise).
         let swing_phase = (0..2)
             .filter(|&f| !desired[f])
@@ -537,14 +608,14 @@ impl Walk {
             .next()
             .unwrap_or(0.0);
         let z = self.com_height.step(
-            self.ground_z + self.nominal_height,
+            self.com_ground + self.nominal_height,
             self.gait.swing_time(),
             self.gait.lift_off_percentage(),
             !desired[0] && !desired[1],
             swing_phase,
             dt,
         );
-        let (com_pos, com_vel, params) = match self.phase {
+        let (com_pos, com_vel, params, com_acc) = match self.phase {
             WalkPhase::Shift => {
                 let (s, ds) = min_jerk((time - self.phase_since) / c.start_shift_time);
                 let d = self.shift_to - self.shift_from;
@@ -552,19 +623,42 @@ impl Walk {
                 pos.z = z.z;
                 let mut vel = d * (ds / c.start_shift_time);
                 vel.z = z.vz;
-                (pos, vel, self.double_support)
+                (pos, vel, self.double_support, Vec3::new(0.0, 0.0, z.az))
             }
             WalkPhase::Stopped => {
                 let mut pos = st.com;
                 pos.z = z.z;
-                (pos, Vec3::new(0.0, 0.0, z.vz), self.double_support)
+                (
+                    pos,
+                    Vec3::new(0.0, 0.0, z.vz),
+                    self.double_support,
+                    Vec3::new(0.0, 0.0, z.az),
+                )
             }
             _ => {
                 let (s, co) = self.heading.sin_cos();
                 let v = cmd.velocity;
                 let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
-                let params = if running_set { self.run.wbc } else { c.wbc };
-                (Vec3::new(st.com.x, st.com.y, z.z), vel, params)
+                let mut params = if running_set { self.run.wbc } else { c.wbc };
+                let mut vel = vel;
+                let mut acc = Vec3::new(0.0, 0.0, z.az);
+                if desired == [true, true] && !running_set && c.early_touchdown_com_weight > 0.0 {
+                    // Double support after an early touchdown (on an unseen obstacle): the
+                    // sideways sway carries on as if the foot still to lift off were the only
+                    // support, until its scheduled lift-off. Left to the Walking column the
+                    // x-y velocity task stopped the sway, and the next single support then
+                    // began with the CoM at rest half a step width from its foot (in-process,
+                    // 2-4 cm boxes: a fall at the first box).
+                    let o = self.gait.next_foot();
+                    let foot = (self.stance_points[2 * o] + self.stance_points[2 * o + 1]) / 2.0;
+                    let w2 = artemis_locomotion::GRAVITY / self.nominal_height.max(0.1);
+                    let lateral = Vec3::new(-s, co, 0.0);
+                    vel += lateral * (st.com_vel - vel).dot(&lateral);
+                    acc += lateral * (w2 * (st.com - foot).dot(&lateral));
+                    params.com.weight[0] = c.early_touchdown_com_weight;
+                    params.com.weight[1] = c.early_touchdown_com_weight;
+                }
+                (Vec3::new(st.com.x, st.com.y, z.z), vel, params, acc)
             }
         };
         let _ = self.wbc.set_params(params);
@@ -580,7 +674,7 @@ impl Walk {
             com: Ref3 {
                 pos: com_pos,
                 vel: com_vel,
-                acc: Vec3::new(0.0, 0.0, z.az),
+                acc: com_acc,
             },
             body_rotation,
             body_angular: (Vec3::new(0.0, 0.0, yaw_rate), Vec3::zeros()),

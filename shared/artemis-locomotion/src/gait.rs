@@ -262,6 +262,11 @@ impl GaitScheduler {
         self.stopping && !self.swinging[0] && !self.swinging[1]
     }
 
+    /// The foot that lifts off next.
+    pub fn next_foot(&self) -> usize {
+        self.next_foot
+    }
+
     /// Desired contact of each foot `[left, right]` (Pseudocode 4, step 3).
     pub fn desired_contact(&self) -> [bool; 2] {
         [!self.swinging[0], !self.swinging[1]]

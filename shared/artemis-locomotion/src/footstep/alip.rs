@@ -59,14 +59,14 @@ pub fn footstep(
 ) -> [f64; 2] {
     let (m, h) = (inp.mass, inp.height.max(0.1));
     let running = inp.flight_before_touchdown > 0.0 || inp.next_flight_time > 0.0;
-    // Eq. 3.8 about the stance contact (heading axes). Running, the CoM's vertical velocity
-    // swings through ±g·t_air/2 every step; the constant-height model the planner rests on
-    // has none, so L is taken at the nominal height without it.
-    let (pz, vz) = if running {
-        (h, 0.0)
-    } else {
-        ((inp.com[2] - inp.stance[2]).max(0.1), inp.com_vel[2])
-    };
+    // Eq. 3.8 about the stance contact (heading axes), at the nominal height the model rests
+    // on and without the CoM's vertical velocity. Running, that velocity swings through
+    // ±g·t_air/2 every step. Walking blind over obstacles, the measured height above the
+    // stance foot is off by the obstacle's height until the CoM has followed it; taken as
+    // measured, the planner misjudged the sway after each box (in-process, 2-3 cm boxes: 14
+    // of 24 seeds crossed, 17 at the nominal height; flat at 0.8 m/s the lateral speed
+    // peaked at 1.2 m/s against 0.8).
+    let (pz, vz) = (h, 0.0);
     let lx = lg[0] + m * (com[1] * vz - pz * vel[1]);
     let ly = lg[1] + m * (pz * vel[0] - com[0] * vz);
     // Eqs. 3.22–3.23: to the touchdown, on the stance foot while it is down ...
