@@ -352,6 +352,8 @@ pub struct Report {
     pub cot_window: Vec<f64>,
     /// Hip height above the lowest sole, m.
     pub hip_height: Vec<f64>,
+    /// Base position in the world, m (NaN without a base source).
+    pub base_position: Vec<[f64; 3]>,
     /// Eq. (4.3) per tick.
     pub froude: Vec<f64>,
     /// CoM height, m.
@@ -455,6 +457,8 @@ pub fn analyze(run: &Run, model: &Model, o: &Options) -> Result<Report, Analysis
             quat: [0.0, 0.0, 0.0, 1.0],
             ..Base::default()
         });
+        r.base_position
+            .push(tk.base.map_or([f64::NAN; 3], |b| b.position));
         let rot = quat_xyzw_to_matrix(b.quat);
         let v_world = rot * Vector3::from(b.lin_vel);
         let w_world = rot * Vector3::from(b.ang_vel);
@@ -569,7 +573,41 @@ fn fmt(v: Option<f64>) -> String {
     v.map_or("-".into(), |v| format!("{v:.4}"))
 }
 
+/// Where the base went over the analysed span (the ground truth in a sim log, else the
+/// estimate): how far a blind walk got, and whether it went down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Travel {
+    /// First and last base position, m.
+    pub start: [f64; 3],
+    pub end: [f64; 3],
+    /// Largest |y|, m.
+    pub widest_y: f64,
+    /// Lowest base z, m.
+    pub lowest_z: f64,
+}
+
 impl Report {
+    /// Base travel over the span, or `None` without base positions.
+    pub fn travel(&self) -> Option<Travel> {
+        let mut p = self
+            .base_position
+            .iter()
+            .filter(|p| p.iter().all(|x| x.is_finite()));
+        let start = *p.next()?;
+        let mut t = Travel {
+            start,
+            end: start,
+            widest_y: start[1].abs(),
+            lowest_z: start[2],
+        };
+        for x in p {
+            t.end = *x;
+            t.widest_y = t.widest_y.max(x[1].abs());
+            t.lowest_z = t.lowest_z.min(x[2]);
+        }
+        Some(t)
+    }
+
     /// Duration covered, s.
     pub fn duration(&self) -> f64 {
         match (self.t.first(), self.t.last()) {
@@ -633,6 +671,12 @@ impl Report {
                 .map(|(c, a)| a - c)
                 .collect();
             row(&format!("achieved - commanded {name}"), &err);
+        }
+        if let Some(t) = self.travel() {
+            s += &format!(
+                "base travel: x {:.3} -> {:.3} m, y {:.3} -> {:.3} m (widest |y| {:.3} m), lowest base z {:.3} m\n",
+                t.start[0], t.end[0], t.start[1], t.end[1], t.widest_y, t.lowest_z
+            );
         }
         s += &format!(
             "PGM over the whole run (RMS over time and joints): {}\n",

@@ -189,6 +189,22 @@ fn constant_velocity_with_known_power_gives_the_known_cot_and_froude() {
     assert!(r.com_z.iter().all(|z| (z - z0).abs() < 1e-9));
     assert!(r.com_vz.iter().all(|v| v.abs() < 1e-6));
     assert!(r.csv().lines().count() == r.t.len() + 1);
+    // Base travel: from v_world · 1 ms to v_world · 7 s, at z = 1 m.
+    let (s40, c40) = 40f64.to_radians().sin_cos();
+    let vw = [0.6 * c40 - 0.8 * s40, 0.6 * s40 + 0.8 * c40];
+    let tr = r.travel().unwrap();
+    for k in 0..2 {
+        assert!((tr.start[k] - vw[k] * 1e-3).abs() < 1e-12, "{tr:?}");
+        assert!((tr.end[k] - vw[k] * 7.0).abs() < 1e-9, "{tr:?}");
+    }
+    assert!((tr.widest_y - vw[1].abs() * 7.0).abs() < 1e-9, "{tr:?}");
+    assert_eq!(tr.lowest_z, 1.0);
+    assert!(
+        r.table()
+            .contains("base travel: x -0.000 -> -0.382 m, y 0.001 -> 6.990 m"),
+        "{}",
+        r.table()
+    );
 
     let dir = tempfile::Builder::new()
         .prefix("artemis-analysis-plots-")
