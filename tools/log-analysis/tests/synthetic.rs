@@ -193,9 +193,9 @@ fn constant_velocity_with_known_power_gives_the_known_cot_and_froude() {
     let (s40, c40) = 40f64.to_radians().sin_cos();
     let vw = [0.6 * c40 - 0.8 * s40, 0.6 * s40 + 0.8 * c40];
     let tr = r.travel().unwrap();
-    for k in 0..2 {
-        assert!((tr.start[k] - vw[k] * 1e-3).abs() < 1e-12, "{tr:?}");
-        assert!((tr.end[k] - vw[k] * 7.0).abs() < 1e-9, "{tr:?}");
+    for (k, v) in vw.iter().enumerate() {
+        assert!((tr.start[k] - v * 1e-3).abs() < 1e-12, "{tr:?}");
+        assert!((tr.end[k] - v * 7.0).abs() < 1e-9, "{tr:?}");
     }
     assert!((tr.widest_y - vw[1].abs() * 7.0).abs() < 1e-9, "{tr:?}");
     assert_eq!(tr.lowest_z, 1.0);
