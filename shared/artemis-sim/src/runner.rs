@@ -582,11 +582,11 @@ impl SimRunner {
             && !self.touching
             && let Some((a, b)) = pair
         {
-            eprintln!(
+            log_line(format_args!(
                 "artemis-sim: tick {k}: self-contact {}/{} ({n} contacts)",
                 self.sim.body_name(a),
                 self.sim.body_name(b)
-            );
+            ));
         }
         self.touching = n > 0;
         // Likewise when a link other than the feet starts touching the ground or the terrain.
@@ -595,10 +595,10 @@ impl SimRunner {
             && !self.grounded
             && let Some(b) = link
         {
-            eprintln!(
+            log_line(format_args!(
                 "artemis-sim: tick {k}: {} touches the ground ({n} contacts)",
                 self.sim.body_name(b)
-            );
+            ));
         }
         self.grounded = n > 0;
         self.pusher.after_step(&mut self.sim);
@@ -612,4 +612,14 @@ impl SimRunner {
         self.counters.ticks += 1;
         d
     }
+}
+
+/// A diagnostic line on standard error from the 1 kHz step. Straight to the unbuffered stderr,
+/// which formats without allocating (`eprintln!` goes through the test harness's output
+/// capture when there is one, and that grows a buffer); errors are dropped, as for any log.
+fn log_line(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let mut e = std::io::stderr().lock();
+    let _ = e.write_fmt(args);
+    let _ = e.write_all(b"\n");
 }

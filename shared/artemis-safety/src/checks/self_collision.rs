@@ -731,8 +731,14 @@ mod tests {
         let Subject::LinkPair(i, j) = t.subject else {
             panic!("{t:?}")
         };
+        // The closest pair: the right tibia and the left lower leg (its tibia, or the foot
+        // below the tibia's capsule, which ends at the ankle axis).
         let names = [c.link_name(i), c.link_name(j)];
-        assert!(names.contains(&"left_tibia"), "{names:?}");
+        assert!(names.contains(&"right_tibia"), "{names:?}");
+        assert!(
+            names.contains(&"left_tibia") || names.contains(&"left_foot"),
+            "{names:?}"
+        );
         assert!(t.value < t.threshold && t.threshold == margin());
     }
 
