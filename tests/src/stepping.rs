@@ -102,6 +102,16 @@ impl Session {
             .collect()
     }
 
+    /// The sim log's lines that contain `needle`, joined (for assertion messages).
+    fn sim_log_lines(&self, needle: &str) -> String {
+        self.s
+            .log("sim")
+            .lines()
+            .filter(|l| l.contains(needle))
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+
     /// No fall and no safety trip up to `until`; the controller in `state` from `from`.
     pub fn assert_walking(&self, from: u64, until: u64, state: FsmState) {
         self.assert_stepping(from, until, &[state]);
@@ -133,12 +143,7 @@ impl Session {
                 0,
                 "fell: a link other than the feet touches the ground on tick {} (the sim log names it): {}",
                 t.header.seq,
-                self.s
-                    .log("sim")
-                    .lines()
-                    .filter(|l| l.contains("touches the ground"))
-                    .collect::<Vec<_>>()
-                    .join("; ")
+                self.sim_log_lines("touches the ground")
             );
             // Limbs collide in the sim as on the robot: a swing through the other leg shows.
             assert_eq!(
@@ -146,12 +151,7 @@ impl Session {
                 0,
                 "limbs touch each other on tick {} (the sim log names the pair): {}",
                 t.header.seq,
-                self.s
-                    .log("sim")
-                    .lines()
-                    .filter(|l| l.contains("self-contact"))
-                    .collect::<Vec<_>>()
-                    .join("; ")
+                self.sim_log_lines("self-contact")
             );
         }
         for c in self.statuses(from, until) {

@@ -26,7 +26,7 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
     r.run_to(at(IN_PLACE));
     r.assert_walking(t0, at(IN_PLACE), FsmState::Walk);
     let steps = r.touchdowns(t0, at(IN_PLACE));
-    // Swing time 0.35 s, one foot at a time: ~170 touchdowns in 60 s.
+    // Swing time 0.45 s in place, one foot at a time: ~133 touchdowns in 60 s.
     assert!(steps >= 120, "{steps} touchdowns in {IN_PLACE} s");
     let v = r.mean_velocity(at(IN_PLACE - 30.0), at(IN_PLACE));
     assert!(

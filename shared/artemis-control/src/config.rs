@@ -434,11 +434,16 @@ impl ControllerConfig {
                 return Err(invalid(key.into(), format!("{v} must be > 0")));
             }
         }
-        if !(w.early_touchdown_com_weight.is_finite() && w.early_touchdown_com_weight >= 0.0) {
-            return Err(invalid(
-                "walk.early_touchdown_com_weight".into(),
-                format!("{} must be finite and >= 0", w.early_touchdown_com_weight),
-            ));
+        for (key, v) in [
+            (
+                "walk.early_touchdown_com_weight",
+                w.early_touchdown_com_weight,
+            ),
+            ("walk.blocked_touchdown_height", w.blocked_touchdown_height),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(invalid(key.into(), format!("{v} must be finite and >= 0")));
+            }
         }
         if !(0.0..=1.0).contains(&w.blocked_touchdown_phase) {
             return Err(invalid(
@@ -447,12 +452,6 @@ impl ControllerConfig {
                     "{} must be a swing phase in [0, 1]",
                     w.blocked_touchdown_phase
                 ),
-            ));
-        }
-        if !(w.blocked_touchdown_height.is_finite() && w.blocked_touchdown_height >= 0.0) {
-            return Err(invalid(
-                "walk.blocked_touchdown_height".into(),
-                format!("{} must be finite and >= 0 m", w.blocked_touchdown_height),
             ));
         }
         if !(0.0..=1.0).contains(&w.stride_velocity_gain) {
@@ -681,6 +680,37 @@ mod tests {
         assert_eq!((c.run.swing_time, c.run.lift_off_percentage), (0.4, 0.7));
         assert!(c.operator.com_height[0] < c.operator.com_height[1]);
         assert_eq!(c.balance.joint_limits, artemis_wbc::JointLimits::default());
+    }
+
+    #[test]
+    fn bad_blind_walking_values_name_their_key() {
+        let text = std::fs::read_to_string(repo("config/controller.toml")).unwrap();
+        for (from, to, key) in [
+            (
+                "early_touchdown_com_weight = 300.0",
+                "early_touchdown_com_weight = -1.0",
+                "walk.early_touchdown_com_weight",
+            ),
+            (
+                "blocked_touchdown_phase = 0.85",
+                "blocked_touchdown_phase = 1.5",
+                "walk.blocked_touchdown_phase",
+            ),
+            (
+                "blocked_touchdown_height = 0.003",
+                "blocked_touchdown_height = nan",
+                "walk.blocked_touchdown_height",
+            ),
+        ] {
+            assert!(
+                text.contains(from),
+                "config/controller.toml has no {from:?}"
+            );
+            let e = ControllerConfig::parse(&text.replace(from, to), "c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{e}");
+        }
     }
 
     #[test]

@@ -638,9 +638,8 @@ impl Walk {
             _ => {
                 let (s, co) = self.heading.sin_cos();
                 let v = cmd.velocity;
-                let vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
+                let mut vel = Vec3::new(co * v[0] - s * v[1], s * v[0] + co * v[1], z.vz);
                 let mut params = if running_set { self.run.wbc } else { c.wbc };
-                let mut vel = vel;
                 let mut acc = Vec3::new(0.0, 0.0, z.az);
                 if desired == [true, true] && !running_set && c.early_touchdown_com_weight > 0.0 {
                     // Double support after an early touchdown (on an unseen obstacle): the
