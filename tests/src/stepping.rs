@@ -22,6 +22,15 @@ pub static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Pelvis height below which the robot has fallen, m.
 pub const FALL_HEIGHT: f64 = 0.6;
 
+/// How a session failed ([`Session::first_failure`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// The sim tick it happened on.
+    pub tick: u64,
+    /// What happened, as a sentence.
+    pub what: String,
+}
+
 /// A stack, its operator stream, what it recorded and the command being streamed.
 /// Field order is drop order: the operator stream's port goes before the stack, which then
 /// removes the bus's files.
@@ -120,48 +129,69 @@ impl Session {
     /// No fall and no safety trip up to `until`; the controller in one of `states` from
     /// `from`.
     pub fn assert_stepping(&self, from: u64, until: u64, states: &[FsmState]) {
-        let trip = self
+        if let Some(f) = self.first_failure(from, until, states) {
+            let log = if f.what.starts_with("safety tripped") {
+                self.s.log("controller")
+            } else {
+                String::new()
+            };
+            panic!("{}\n{log}", f.what);
+        }
+    }
+
+    /// The earliest way the session failed up to `until`, if any: a safety trip, a fall (the
+    /// pelvis below [`FALL_HEIGHT`], or a link other than the feet on the ground), limbs
+    /// touching each other, or the controller outside `states` from `from`.
+    pub fn first_failure(&self, from: u64, until: u64, states: &[FsmState]) -> Option<Failure> {
+        let mut found = Vec::new();
+        if let Some(st) = self
             .rec
             .safety
             .iter()
-            .find(|st| st.tick <= until && st.state() != Ok(SafetyState::Ok));
-        assert!(
-            trip.is_none(),
-            "safety tripped: {}\n{}",
-            trip.unwrap().reason(),
-            self.s.log("controller")
-        );
-        for t in self.rec.truth.iter().filter(|t| t.header.seq <= until) {
-            assert!(
-                t.base_position[2] > FALL_HEIGHT,
-                "fell: pelvis at {:?} on tick {}",
-                t.base_position,
-                t.header.seq
-            );
-            assert_eq!(
-                t.non_foot_contacts,
-                0,
-                "fell: a link other than the feet touches the ground on tick {} (the sim log names it): {}",
-                t.header.seq,
-                self.sim_log_lines("touches the ground")
-            );
-            // Limbs collide in the sim as on the robot: a swing through the other leg shows.
-            assert_eq!(
-                t.self_contacts,
-                0,
-                "limbs touch each other on tick {} (the sim log names the pair): {}",
-                t.header.seq,
-                self.sim_log_lines("self-contact")
-            );
+            .find(|st| st.tick <= until && st.state() != Ok(SafetyState::Ok))
+        {
+            found.push(Failure {
+                tick: st.tick,
+                what: format!("safety tripped: {}", st.reason()),
+            });
         }
-        for c in self.statuses(from, until) {
-            let s = c.state();
-            assert!(
-                states.iter().any(|x| s == Ok(*x)),
-                "left {states:?} on tick {}: {s:?}",
-                c.tick
-            );
+        let bad = |t: &&SimGroundTruth| {
+            t.base_position[2] <= FALL_HEIGHT || t.non_foot_contacts != 0 || t.self_contacts != 0
+        };
+        if let Some(t) = self
+            .rec
+            .truth
+            .iter()
+            .filter(|t| t.header.seq <= until)
+            .find(bad)
+        {
+            let tick = t.header.seq;
+            let what = if t.base_position[2] <= FALL_HEIGHT {
+                format!("fell: pelvis at {:?} on tick {tick}", t.base_position)
+            } else if t.non_foot_contacts != 0 {
+                format!(
+                    "fell: a link other than the feet touches the ground on tick {tick} (the sim log names it): {}",
+                    self.sim_log_lines("touches the ground")
+                )
+            } else {
+                // Limbs collide in the sim as on the robot: a swing through the other leg shows.
+                format!(
+                    "limbs touch each other on tick {tick} (the sim log names the pair): {}",
+                    self.sim_log_lines("self-contact")
+                )
+            };
+            found.push(Failure { tick, what });
         }
+        if let Some(c) = self
+            .statuses(from, until)
+            .find(|c| !states.iter().any(|x| c.state() == Ok(*x)))
+        {
+            found.push(Failure {
+                tick: c.tick,
+                what: format!("left {states:?} on tick {}: {:?}", c.tick, c.state()),
+            });
+        }
+        found.into_iter().min_by_key(|f| f.tick)
     }
 
     /// Mean ground-truth velocity `[vx, vy, yaw rate]` (world) over `[from, to]`.
