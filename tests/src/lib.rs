@@ -4,6 +4,7 @@
 //! taken from the target folder the test itself was built into (`cargo build --bins` first;
 //! `tools/test.sh` does). Processes run from the repository root so `config/` paths resolve.
 
+pub mod crossing;
 pub mod cycles;
 pub mod faults;
 pub mod foxglove_client;

@@ -7,6 +7,7 @@
 //! the feet touching the ground (`SimGroundTruth::non_foot_contacts`), or safety tripping.
 //! Velocities are measured on ground truth over the last 5 s of each segment.
 
+use artemis_integration::crossing::{self, Course};
 use artemis_integration::stepping::{ONE_STACK, Session, within};
 use artemis_msgs::{FsmState, ModeRequest};
 
@@ -151,42 +152,19 @@ fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
 /// high over x in [0.5, 4] m, walked at 0.2 m/s. The controller gets no terrain data; it
 /// meets each box as an early touchdown, or as a mid-sole contact the force sensors miss.
 /// With the committed configuration 28 of 28 runs crossed (the operator stream's wall-clock
-/// timing varies the run; docs/LOCOMOTION.md, "Blind walking over the box field").
+/// timing varies the run; docs/LOCOMOTION.md, "Blind walking over the box field", where
+/// `artemis-box-sweep` measures other fields and heights the same way).
 #[test]
 fn walks_blind_across_the_box_field() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
-    let mut r = Session::from_stack(artemis_integration::Stack::start_lockstep(
-        "walkboxes",
-        200_000,
-        &["--scene", "boxes-low"],
-    ));
-    r.velocity(0.0, 0.0, 0.0);
-    r.run_to(6000);
-    let t0 = r.first_tick_in(FsmState::Walk);
-    let at = |s: f64| t0 + (s * 1000.0) as u64;
-    r.run_to(at(2.0));
-    r.velocity(0.2, 0.0, 0.0);
-    // The boxes end by x = 4.25 m (centres up to 4 m, half-diagonals up to 0.25 m).
-    r.run_to(at(30.0));
-    r.assert_walking(t0, at(30.0), FsmState::Walk);
-    // Through the field, not around it: the boxes span |y| < 1 m.
-    let widest = r
-        .truth(t0, at(30.0))
-        .iter()
-        .map(|g| g.base_position[1].abs())
-        .fold(0.0, f64::max);
-    assert!(
-        widest < 0.8,
-        "left the field sideways: |y| up to {widest:.2} m"
-    );
-    let last = *r.truth(at(29.9), at(30.0)).last().expect("ground truth");
+    let course = Course::box_field("boxes-low");
+    let mut r = crossing::start("walkboxes", &course);
+    let run = crossing::walk_across(&mut r, &course);
     eprintln!(
-        "box field: pelvis at x {:.2} y {:.2} after 30 s",
-        last.base_position[0], last.base_position[1]
+        "box field: pelvis at x {:.2} y {:.2} after {} s, |y| up to {:.2} m",
+        run.end[0], run.end[1], course.seconds, run.widest_y
     );
-    assert!(
-        last.base_position[0] > 4.3,
-        "did not cross the field: pelvis at {:?}",
-        last.base_position
-    );
+    if let Err(why) = run.verdict(&course) {
+        panic!("{why}");
+    }
 }
