@@ -1,7 +1,7 @@
 //! `artemis-box-sweep`'s command line (clap): `--help` exits 0 and lists the options, bad
 //! values are usage errors (exit 2) naming the option, and a scene it cannot vary is refused by
-//! name before any run starts. Nothing here walks (the lockstep box-field test does, through
-//! the same `artemis_integration::crossing`).
+//! name before any run starts. One short run checks `--logs` (the box-field test itself walks
+//! through the same `artemis_integration::crossing`).
 
 use artemis_cli::check;
 
@@ -20,6 +20,7 @@ fn help_exits_0_and_lists_the_options() {
             "--jobs",
             "--vx",
             "--seconds",
+            "--logs",
         ],
     );
 }
@@ -52,4 +53,56 @@ fn a_scene_without_boxes_to_vary_or_missing_is_refused_by_name() {
         err.contains("no-such-scene") && err.contains("cannot read"),
         "{err}"
     );
+}
+
+#[test]
+fn logs_writes_each_run_as_an_mcap_that_the_analysis_reads() {
+    let _one = artemis_integration::stepping::ONE_STACK
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let logs_arg = logs.display().to_string();
+    // The shortest run: 2 s of WALK in place, then 3 s at 0.2 m/s (it does not cross).
+    let out = check::run(
+        EXE,
+        &[
+            "--heights",
+            "0.01,0.02",
+            "--seeds",
+            "7",
+            "--seconds",
+            "5",
+            "--logs",
+            &logs_arg,
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mcap = logs.join("seed-7-run-1.mcap");
+    assert!(stdout.contains(&mcap.display().to_string()), "{stdout}");
+    let analysis = std::process::Command::new(artemis_integration::binary("artemis-analyze"))
+        .arg(&mcap)
+        .output()
+        .expect("artemis-analyze");
+    let report = String::from_utf8_lossy(&analysis.stdout);
+    assert!(
+        analysis.status.success(),
+        "{report}{}",
+        String::from_utf8_lossy(&analysis.stderr)
+    );
+    // The log spans the run: STAND and BALANCE (about 2.5 s), then 5 s of WALK with steps.
+    let ticks: u64 = report
+        .split_whitespace()
+        .skip_while(|w| *w != "ticks")
+        .nth(1)
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no tick count: {report}"));
+    assert!(ticks > 7000, "{ticks} ticks: {report}");
+    assert!(report.contains("touch-downs"), "{report}");
 }

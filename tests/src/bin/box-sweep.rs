@@ -40,6 +40,13 @@ struct Args {
     /// End of each run, s after WALK began (5 to 600).
     #[arg(long, value_name = "S", default_value_t = 30.0, value_parser = parse_seconds, allow_negative_numbers = true)]
     seconds: f64,
+    /// Write each run's MCAP log (the logger attached before the controller, as in the
+    /// `sim-logged` profile) to DIR/seed-S-run-R.mcap, for `artemis-analyze` and Foxglove.
+    #[arg(long, value_name = "DIR")]
+    logs: Option<PathBuf>,
+    /// Internal: the MCAP file of --one.
+    #[arg(long, hide = true, value_name = "FILE")]
+    log: Option<PathBuf>,
     /// Internal: walk this scene file once and print the result as one JSON line.
     #[arg(long, hide = true, value_name = "FILE")]
     one: Option<PathBuf>,
@@ -109,8 +116,23 @@ fn course(args: &Args, scene: &Path) -> Course {
 fn one(args: &Args, scene: &Path) -> ExitCode {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let course = course(args, scene);
-    let mut r = crossing::start(&args.tag, &course);
+    let mut r = match &args.log {
+        Some(file) => match crossing::start_logged(&args.tag, &course, file) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("artemis-box-sweep: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        None => crossing::start(&args.tag, &course),
+    };
     let run = crossing::walk_across(&mut r, &course);
+    if args.log.is_some()
+        && let Err(e) = crossing::stop_log(&mut r)
+    {
+        eprintln!("artemis-box-sweep: {e}");
+        return ExitCode::FAILURE;
+    }
     let verdict = run.verdict(&course);
     let line = serde_json::json!({
         "crossed": verdict.is_ok(),
@@ -129,11 +151,22 @@ struct Job {
     scene: PathBuf,
 }
 
+impl Job {
+    /// Its log under `--logs`.
+    fn log(&self, dir: &Path) -> PathBuf {
+        let seed = self.seed.map_or("scene".into(), |s| s.to_string());
+        dir.join(format!("seed-{seed}-run-{}.mcap", self.run))
+    }
+}
+
 fn spawn(args: &Args, job: &Job, k: usize, dir: &Path) -> std::io::Result<Child> {
     let exe = std::env::current_exe()?;
     let err = std::fs::File::create(dir.join(format!("run-{k}.log")))?;
-    Command::new(exe)
-        .arg("--one")
+    let mut cmd = Command::new(exe);
+    if let Some(logs) = &args.logs {
+        cmd.arg("--log").arg(job.log(logs));
+    }
+    cmd.arg("--one")
         .arg(&job.scene)
         .args(["--tag", &format!("boxsweep{}r{k}", std::process::id())])
         .args(["--vx", &args.vx.to_string()])
@@ -176,6 +209,12 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    if let Some(logs) = &args.logs
+        && let Err(e) = std::fs::create_dir_all(logs)
+    {
+        eprintln!("artemis-box-sweep: --logs {}: {e}", logs.display());
+        return ExitCode::FAILURE;
+    }
     let dir = match tempfile::tempdir() {
         Ok(d) => d,
         Err(e) => {
@@ -250,7 +289,10 @@ fn main() -> ExitCode {
             }
             let (job, k, child) = running.swap_remove(i);
             let seed = job.seed.map_or("scene".into(), |s| s.to_string());
-            let head = format!("seed {seed:>5} run {:>3}:", job.run);
+            let log = args.logs.as_ref().map_or(String::new(), |d| {
+                format!(" (log {})", job.log(d).display())
+            });
+            let head = format!("seed {seed:>5} run {:>3}{log}:", job.run);
             match result(child, k, dir.path()) {
                 Ok(v) if v["crossed"] == true => {
                     crossed += 1;
