@@ -87,33 +87,12 @@ pub fn start(tag: &str, course: &Course) -> Session {
 }
 
 /// [`start`] with the MCAP logger attached first (as the `sim-logged` profile does), writing
-/// to `mcap`; [`stop_log`] closes the file. Err if the logger did not come up within 60 s.
+/// to `mcap`; `Stack::stop_logger` on the session's stack closes the file.
 pub fn start_logged(tag: &str, course: &Course, mcap: &std::path::Path) -> Result<Session, String> {
     let mut s = Stack::new(tag);
-    let out = mcap.display().to_string();
-    s.spawn("logger", "artemis-logger", &["--output", out.as_str()]);
-    let t0 = std::time::Instant::now();
-    while !s.log("logger").contains("services and /tf to") {
-        if t0.elapsed() > std::time::Duration::from_secs(60) {
-            return Err(format!("the logger did not come up: {}", s.log("logger")));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    s.spawn_logger(mcap)?;
     s.spawn_lockstep_with(200_000, &[], &["--scene", &course.scene]);
     Ok(Session::from_stack(s))
-}
-
-/// Stops the logger of a [`start_logged`] session so its file is complete. Err with the
-/// logger's log if it did not exit cleanly within 60 s.
-pub fn stop_log(r: &mut Session) -> Result<(), String> {
-    r.s.signal("logger", nix::sys::signal::Signal::SIGTERM);
-    match r.s.wait_exit("logger", std::time::Duration::from_secs(60)) {
-        Some(0) => Ok(()),
-        code => Err(format!(
-            "the logger exited with {code:?}: {}",
-            r.s.log("logger")
-        )),
-    }
 }
 
 /// Walks `course` on `r` (from [`start`]). Stops at the first failure (checked once per
@@ -149,7 +128,8 @@ pub fn walk_across(r: &mut Session, course: &Course) -> Crossing {
 }
 
 /// Where the sim finds scene `name_or_file`: a path if it contains `/` or ends in `.toml`,
-/// else `config/scenes/<name>.toml` (as `artemis_sim::scene::Scene::resolve`).
+/// else `config/scenes/<name>.toml`. The rule of `artemis_sim::scene::Scene::resolve`, not
+/// called here: that crate links MuJoCo, which the harness does not.
 pub fn scene_path(name_or_file: &str) -> std::path::PathBuf {
     if name_or_file.contains('/') || name_or_file.ends_with(".toml") {
         name_or_file.into()

@@ -377,6 +377,35 @@ impl Stack {
         None
     }
 
+    /// Starts the MCAP logger writing to `mcap` and waits (up to 60 s) until it has
+    /// subscribed, so a stack spawned after it is logged from its first sample, as the
+    /// `sim-logged` profile starts it. Err with the logger's log if it did not come up.
+    pub fn spawn_logger(&mut self, mcap: &std::path::Path) -> Result<(), String> {
+        let out = mcap.display().to_string();
+        self.spawn("logger", "artemis-logger", &["--output", out.as_str()]);
+        let t0 = Instant::now();
+        while !self.log("logger").contains("services and /tf to") {
+            if t0.elapsed() > Duration::from_secs(60) {
+                return Err(format!("logger not ready: {}", self.log("logger")));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(())
+    }
+
+    /// Stops the logger with SIGTERM so its file is complete. Err with its log unless it
+    /// exited with 0 within 60 s.
+    pub fn stop_logger(&mut self) -> Result<(), String> {
+        self.signal("logger", Signal::SIGTERM);
+        match self.wait_exit("logger", Duration::from_secs(60)) {
+            Some(0) => Ok(()),
+            code => Err(format!(
+                "the logger exited with {code:?}: {}",
+                self.log("logger")
+            )),
+        }
+    }
+
     /// Waits for process `name` to exit; returns its exit code (None on timeout or signal).
     pub fn wait_exit(&mut self, name: &str, timeout: Duration) -> Option<i32> {
         let end = Instant::now() + timeout;

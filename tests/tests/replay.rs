@@ -16,17 +16,7 @@ fn artemis_replay_reproduces_a_lockstep_balance_run_bit_for_bit() {
     let ticks = 4000;
     let mut s = Stack::new("replay");
     let log = s.dir().join("run.mcap");
-    let log_arg = log.display().to_string();
-    s.spawn("logger", "artemis-logger", &["--output", log_arg.as_str()]);
-    let t0 = Instant::now();
-    while !s.log("logger").contains("services and /tf to") {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "logger not ready: {}",
-            s.log("logger")
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    s.spawn_logger(&log).unwrap_or_else(|e| panic!("{e}"));
     s.spawn_lockstep(ticks, &[]);
     let mut op = s.bus.publisher::<OperatorCommand>().expect("operator");
     let mut cmd = OperatorCommand::default();
@@ -58,8 +48,7 @@ fn artemis_replay_reproduces_a_lockstep_balance_run_bit_for_bit() {
     assert!(st.wbc_solves > 500, "only {} QPs", st.wbc_solves);
     assert_eq!(st.setpoint_rpy[1], 0.05, "the pitch command never arrived");
     s.signal("controller", nix::sys::signal::Signal::SIGTERM);
-    s.signal("logger", nix::sys::signal::Signal::SIGTERM);
-    assert_eq!(s.wait_exit("logger", Duration::from_secs(60)), Some(0));
+    s.stop_logger().unwrap_or_else(|e| panic!("{e}"));
     let report = assert_replays(&log);
     // Every command of the run was compared (the controller answers every sim tick).
     let replayed: u64 = report

@@ -128,7 +128,7 @@ fn one(args: &Args, scene: &Path) -> ExitCode {
     };
     let run = crossing::walk_across(&mut r, &course);
     if args.log.is_some()
-        && let Err(e) = crossing::stop_log(&mut r)
+        && let Err(e) = r.s.stop_logger()
     {
         eprintln!("artemis-box-sweep: {e}");
         return ExitCode::FAILURE;
