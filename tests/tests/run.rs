@@ -123,7 +123,9 @@ fn runs_in_place_with_flight_phases_then_forward() {
 /// slack weight of 1e5, 4 at the committed 1e3). It then failed in 2 of 5 runs (a sideways fall
 /// in WALK after RUN; the operator stream's wall-clock timing moves the switch tick from run to
 /// run) until WALK after RUN kept the running settings (`running_set` in WALK's step): 3 of 3
-/// since, and in-process 0 falls in 10 switch timings against 1 in 10.
+/// since, and in-process 0 falls in 10 switch timings against 1 in 10. Later safety's walking
+/// ankle-oscillation bound tripped in WALK after RUN (3.5000 against 3.5, the switch shifted
+/// 0.5 s); safety now keeps its running bounds while RUN's settings are in force.
 #[test]
 fn walk_run_walk_five_times_without_a_stop() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
@@ -154,6 +156,12 @@ fn walk_run_walk_five_times_without_a_stop() {
             r.assert_stepping(t0, at(end), &[FsmState::Walk, FsmState::Run]);
             let last = r.statuses(at(end - 0.1), at(end)).last().expect("status");
             assert_eq!(last.state(), Ok(state), "cycle {k}");
+            // RUN's settings stay in force in WALK after RUN, and safety's running bounds with
+            // them (the walking ankle-oscillation bound tripped there, 3.5000 against 3.5).
+            assert_eq!(
+                last.gait_running_set, 1,
+                "cycle {k}: running set in {state:?}"
+            );
             // After the 0.6 s slew of the lift-off percentage: flights at 0.7, none at 1.
             let (_, n) = flight_stats(&r, at(end - 4.0), at(end));
             let walking = mode == ModeRequest::Walk || lift_off == 1.0;

@@ -545,6 +545,7 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
             status.swing_phase = w.swing_phase.map(|s| s.unwrap_or(-1.0));
             status.walk_phase = w.phase as u8;
             status.desired_contact = w.desired_contact.map(u8::from);
+            status.gait_running_set = u8::from(w.running_set);
         }
         None => {
             status.walk_velocity = [0.0; 3];
@@ -554,6 +555,7 @@ fn fill_wbc_status(c: &Controller, status: &mut ControllerStatus) {
             status.swing_phase = [-1.0; 2];
             status.walk_phase = 0;
             status.desired_contact = [0; 2];
+            status.gait_running_set = 0;
         }
     }
     match c.plan().and_then(|p| p.wbc) {

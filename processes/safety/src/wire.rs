@@ -47,12 +47,13 @@ pub fn command(m: &JointCommand) -> CommandView {
     }
 }
 
-/// Threshold set for the controller's FSM state and gait: WALK whose gait still has flights
-/// (the lift-off percentage slewing back to 1 after RUN) counts as running.
+/// Threshold set for the controller's FSM state and gait: WALK counts as running while RUN's
+/// settings are in force (after RUN, until the gait stops; their touchdowns are RUN's) or
+/// while the gait still has flights (the lift-off percentage slewing back to 1).
 pub fn behaviour(s: &artemis_msgs::ControllerStatus) -> Behaviour {
     let flights = s.gait_lift_off > 0.0 && s.gait_lift_off < 1.0 - 1e-9;
     match s.state() {
-        Ok(FsmState::Walk) if flights => Behaviour::Running,
+        Ok(FsmState::Walk) if flights || s.gait_running_set != 0 => Behaviour::Running,
         Ok(FsmState::Walk) => Behaviour::Walking,
         Ok(FsmState::Run) => Behaviour::Running,
         Ok(FsmState::Balance) => Behaviour::Balancing,
@@ -198,7 +199,7 @@ mod tests {
     use artemis_safety::{Quantity, Rule};
 
     #[test]
-    fn walking_with_flights_left_uses_the_running_thresholds() {
+    fn walking_with_flights_left_or_after_run_uses_the_running_thresholds() {
         let mut c = artemis_msgs::ControllerStatus {
             state: FsmState::Walk.as_u8(),
             gait_lift_off: 1.0,
@@ -207,6 +208,11 @@ mod tests {
         assert_eq!(behaviour(&c), Behaviour::Walking);
         c.gait_lift_off = 0.85;
         assert_eq!(behaviour(&c), Behaviour::Running);
+        // WALK after RUN: the flights are over, RUN's settings are still in force.
+        c.gait_lift_off = 1.0;
+        c.gait_running_set = 1;
+        assert_eq!(behaviour(&c), Behaviour::Running);
+        c.gait_running_set = 0;
         c.state = FsmState::Run.as_u8();
         c.gait_lift_off = 1.0;
         assert_eq!(behaviour(&c), Behaviour::Running);

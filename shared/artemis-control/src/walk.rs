@@ -83,6 +83,9 @@ pub struct WalkReport {
     pub lift_off_percentage: f64,
     /// Swing time of the swings being started, s.
     pub swing_time: f64,
+    /// RUN's settings are in force (the Running column, RUN's footstep planner, swing time and
+    /// velocity correction): in RUN, and in WALK after RUN until the gait stops.
+    pub running_set: bool,
 }
 
 /// Whether the capture point `c + ċ/ω` lies inside the support polygon of the four contact
@@ -695,6 +698,7 @@ impl Walk {
             swing_solve_time,
             lift_off_percentage: self.gait.lift_off_percentage(),
             swing_time: self.gait.swing_time(),
+            running_set,
         };
         let sol = match result {
             Ok(s) => s,

@@ -459,6 +459,11 @@ impl LogMessage for ControllerStatus {
             "gait scheduler's desired contact [left, right] (1 = stance)",
             &self.desired_contact,
         );
+        v.u64(
+            "gait_running_set",
+            "1 while RUN's settings are in force (RUN, and WALK after RUN until the gait stops)",
+            self.gait_running_set as u64,
+        );
     }
 }
 

@@ -463,6 +463,11 @@ message! {
         pub walk_phase: u8,
         /// Desired contact `[left, right]` from the gait scheduler (1 = stance).
         pub desired_contact: [u8; 2],
+        /// 1 while RUN's settings are in force (in RUN, and in WALK after RUN until the gait
+        /// stops; Section 4.3.2): safety then uses its running thresholds.
+        pub gait_running_set: u8,
+        /// Explicit padding; always zero.
+        pub _pad: [u8; 7],
     }
 }
 
@@ -870,8 +875,8 @@ const _: () = {
     assert!(size_of::<JointCommand>() == H + 8 + 5 * J + 8);
     assert!(size_of::<SafetyStatus>() == H + 48 + 8 + 64);
     // ... + WALK: walk_velocity (24), gait lift-off and swing time (16), footstep (24),
-    // swing_phase (16).
-    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 64 + 64 + 8 + 8);
+    // swing_phase (16), gait_running_set and padding (8).
+    assert!(size_of::<ControllerStatus>() == H + 32 + 104 + 48 + 64 + 64 + 64 + 8 + 8 + 8);
     assert!(size_of::<OperatorCommand>() == H + 64 + 8);
     // ... + gantry anchor (24), tension (8), resets (8).
     assert!(size_of::<SimGroundTruth>() == H + 16 + 104 + J + 40 + 40 + 8);
