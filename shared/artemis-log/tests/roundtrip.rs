@@ -124,7 +124,9 @@ fn truncated_file_keeps_every_complete_chunk() {
     let mut last = 0;
     for cut in (bytes.len() / 10..bytes.len()).step_by(bytes.len() / 37) {
         let part = read_log(&bytes[..cut]);
-        assert!(part.truncated.is_some() || cut == bytes.len());
+        // A cut is never a complete file; it reads as truncated unless it falls exactly
+        // between two records.
+        assert!(!part.complete, "cut at {cut} of {}", bytes.len());
         assert!(part.messages.len() <= n_full);
         assert_eq!(part.messages[..], full.messages[..part.messages.len()]);
         assert!(part.messages.len() >= last);
