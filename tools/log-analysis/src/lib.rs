@@ -6,6 +6,7 @@
 //! (`JointState::robot_time_ns`: sim time in simulation), so lockstep logs give rates per sim
 //! second, not per wall second.
 
+pub mod clearance;
 pub mod plot;
 pub mod render;
 

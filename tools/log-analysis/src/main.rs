@@ -4,8 +4,12 @@
 //! [--cot-window S] [--v-min V] [--contact-force N]` prints the summary table and writes `DIR/series.csv` (and PNG plots);
 //! `artemis-analyze recover IN.mcap OUT.mcap` rewrites a log cut short by SIGKILL;
 //! `artemis-analyze render LOG.mcap --output OUT.{mp4,gif,png}` draws the run (video, or a
-//! contact sheet with `--sheet N`).
+//! contact sheet with `--sheet N`);
+//! `artemis-analyze clearance LOG.mcap [--from S] [--to S] [--below M] [--top N] [--every N]
+//! [--margin M] [--config FILE] [--urdf PATH] [--shapes PATH]` lists the self-collision pairs
+//! that came closest, by the safety suite's own check.
 
+use artemis_log_analysis::clearance::{self, ClearanceOptions};
 use artemis_log_analysis::render::{self, BaseChoice, Camera, RenderOptions};
 use artemis_log_analysis::{Options, analyze, extract};
 use std::path::PathBuf;
@@ -14,7 +18,7 @@ use std::process::ExitCode;
 /// The Chapter 4 measures of an artemis-logger MCAP file: prints the summary table and, with
 /// `--out`, writes `DIR/series.csv` and PNG plots. `artemis-analyze recover IN OUT` rewrites a
 /// log cut short by SIGKILL; `artemis-analyze render LOG --output OUT` draws it as a video or a
-/// contact sheet.
+/// contact sheet; `artemis-analyze clearance LOG` lists the closest self-collision pairs.
 #[derive(clap::Parser, Debug)]
 #[command(
     name = "artemis-analyze",
@@ -69,6 +73,47 @@ enum Command {
     /// Draw the run: a video (MP4 or GIF by extension) or, with --sheet N, a PNG contact sheet.
     /// The model is posed from the measured joint angles and the base pose (kinematics only).
     Render(RenderArgs),
+    /// The self-collision pairs that came closest over the run: distances from the safety
+    /// suite's own check (its pairs, shapes and margin), one row per pair, closest first.
+    Clearance(ClearanceArgs),
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_override_self = true)]
+struct ClearanceArgs {
+    /// The log to check (MCAP, from artemis-logger).
+    #[arg(value_name = "LOG.mcap")]
+    input: PathBuf,
+    /// From this robot time, s [default: the log's start].
+    #[arg(long, value_name = "S", value_parser = non_negative, allow_negative_numbers = true)]
+    from: Option<f64>,
+    /// Up to this robot time, s [default: the log's end].
+    #[arg(long, value_name = "S", value_parser = non_negative, allow_negative_numbers = true)]
+    to: Option<f64>,
+    /// List only pairs whose closest approach is under this distance, m.
+    #[arg(long, value_name = "M", default_value_t = 0.05, value_parser = finite, allow_negative_numbers = true)]
+    below: f64,
+    /// List at most this many pairs.
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..), allow_negative_numbers = true)]
+    top: u32,
+    /// Check every Nth joint state only (faster on long logs; the closest approach may be missed
+    /// by up to N - 1 ticks).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..), allow_negative_numbers = true)]
+    every: u32,
+    /// Count the time under this distance, m [default: `collision.margin` of the config].
+    #[arg(long, value_name = "M", value_parser = non_negative, allow_negative_numbers = true)]
+    margin: Option<f64>,
+    /// Safety configuration: shape file and margin [default: the repository's
+    /// config/safety.toml].
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Robot model [default: the repository's models/artemis.urdf].
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+    /// Collision shapes [default: `[collision] shapes` of the config, looked up beside the URDF
+    /// as safety does].
+    #[arg(long, value_name = "PATH")]
+    shapes: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -176,6 +221,42 @@ fn render(a: RenderArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// A finite number.
+fn finite(v: &str) -> Result<f64, String> {
+    v.parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| "expected a finite number".into())
+}
+
+fn clearance(a: ClearanceArgs) -> Result<(), String> {
+    let urdf = a
+        .urdf
+        .unwrap_or_else(|| artemis_model::default_models_dir().join("artemis.urdf"));
+    let config = a.config.unwrap_or_else(clearance::default_config);
+    // The model first: a bad path fails before a long log is read.
+    let mut safety = clearance::load_check(&config, &urdf, a.shapes.as_deref())?;
+    let log = artemis_log::read::read_file(&a.input).map_err(|e| e.to_string())?;
+    if let Some(t) = &log.truncated {
+        eprintln!(
+            "warning: {} is incomplete ({t}); checking the {} complete chunks",
+            a.input.display(),
+            log.chunks
+        );
+    }
+    let in_log = |e: &dyn std::fmt::Display| format!("{}: {e}", a.input.display());
+    let run = extract(&log).map_err(|e| in_log(&e))?;
+    let o = ClearanceOptions {
+        from: a.from.unwrap_or(0.0),
+        to: a.to.unwrap_or(f64::INFINITY),
+        every: a.every as usize,
+        margin: a.margin.unwrap_or(safety.margin),
+    };
+    let c = clearance::clearance(&run, &mut safety.check, &o).map_err(|e| in_log(&e))?;
+    say(&c.table(a.below, a.top as usize));
+    Ok(())
+}
+
 /// A finite number ≥ 0.
 fn non_negative(v: &str) -> Result<f64, String> {
     v.parse::<f64>()
@@ -187,6 +268,9 @@ fn non_negative(v: &str) -> Result<f64, String> {
 fn run(args: Args) -> Result<(), String> {
     if let Some(Command::Render(a)) = args.command {
         return render(a);
+    }
+    if let Some(Command::Clearance(a)) = args.command {
+        return clearance(a);
     }
     if let Some(Command::Recover { input, output }) = &args.command {
         let log = artemis_log::recover(input, output).map_err(|e| e.to_string())?;
@@ -263,11 +347,12 @@ fn say(s: &str) {
 
 fn main() -> ExitCode {
     let args = <Args as clap::Parser>::parse();
-    if let Some(Command::Render(RenderArgs {
-        from: Some(from),
-        to: Some(to),
-        ..
-    })) = &args.command
+    let window = match &args.command {
+        Some(Command::Render(RenderArgs { from, to, .. }))
+        | Some(Command::Clearance(ClearanceArgs { from, to, .. })) => (*from, *to),
+        _ => (None, None),
+    };
+    if let (Some(from), Some(to)) = window
         && from >= to
     {
         <Args as clap::CommandFactory>::command()

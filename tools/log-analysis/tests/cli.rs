@@ -22,6 +22,7 @@ fn help_exits_0_and_lists_the_options() {
             "--urdf",
             "recover",
             "render",
+            "clearance",
         ],
     );
     check::help_lists(
@@ -44,6 +45,14 @@ fn help_exits_0_and_lists_the_options() {
             "--sheet",
             "--no-overlays",
             "--mjcf",
+        ],
+    );
+    check::help_lists(
+        EXE,
+        &["clearance", "--help"],
+        &[
+            "LOG.mcap", "--from", "--to", "--below", "--top", "--every", "--margin", "--config",
+            "--urdf", "--shapes",
         ],
     );
 }
@@ -90,6 +99,17 @@ fn bad_arguments_exit_2_naming_the_option() {
         ],
         "--from",
     );
+    check::usage_error(EXE, &["clearance"], "LOG.mcap");
+    check::usage_error(
+        EXE,
+        &["clearance", "x.mcap", "--from", "3", "--to", "1"],
+        "--from",
+    );
+    check::usage_error(EXE, &["clearance", "x.mcap", "--every", "0"], "--every");
+    check::usage_error(EXE, &["clearance", "x.mcap", "--top", "0"], "--top");
+    check::usage_error(EXE, &["clearance", "x.mcap", "--below", "nan"], "--below");
+    check::usage_error(EXE, &["clearance", "x.mcap", "--margin", "-1"], "--margin");
+    check::usage_error(EXE, &["clearance", "x.mcap", "--out", "d"], "--out");
 }
 
 #[test]
