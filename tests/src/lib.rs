@@ -355,26 +355,36 @@ impl Stack {
     ) -> Option<SimGroundTruth> {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
-            while let Ok(Some(st)) = self.safety.receive() {
-                rec.safety.push(st);
-            }
-            while let Ok(Some(c)) = self.controller.receive() {
-                rec.controller.push(c);
-            }
-            if let Some(js) = self.joints.as_mut() {
-                while let Ok(Some(j)) = js.receive() {
-                    rec.joints.push(j);
-                }
-            }
+            self.drain_status(rec);
             while let Ok(Some(t)) = self.truth.receive() {
                 rec.truth.push(t);
                 if pred(&t) {
+                    // After a stall the truth queue runs ahead of what was drained above:
+                    // take the statuses up to this tick too (lockstep: the controller's and
+                    // safety's answers to a tick are out before the next tick's truth).
+                    self.drain_status(rec);
                     return Some(t);
                 }
             }
             std::thread::sleep(Duration::from_micros(200));
         }
         None
+    }
+
+    /// Records every safety and controller status (and joint state, if subscribed) that has
+    /// arrived.
+    fn drain_status(&mut self, rec: &mut Record) {
+        while let Ok(Some(st)) = self.safety.receive() {
+            rec.safety.push(st);
+        }
+        while let Ok(Some(c)) = self.controller.receive() {
+            rec.controller.push(c);
+        }
+        if let Some(js) = self.joints.as_mut() {
+            while let Ok(Some(j)) = js.receive() {
+                rec.joints.push(j);
+            }
+        }
     }
 
     /// Starts the MCAP logger writing to `mcap` and waits (up to 60 s) until it has
@@ -457,14 +467,19 @@ impl Drop for Stack {
     }
 }
 
-/// An operator command kept alive while a lockstep run advances: re-published at 10 Hz of
-/// wall time, as an operator station does (the controller reads only the newest one).
+/// An operator command kept alive while a lockstep run advances: published at once when a run
+/// starts (the command may have changed) and then every [`OperatorStream::PERIOD_TICKS`] sim
+/// ticks, 10 Hz of sim time as an operator station streams it. Tied to sim time rather than the
+/// wall clock, a change reaches the controller within a tick or two of the tick the test asked
+/// for it at, so a session's inputs do not move with the machine's speed and load.
 pub struct OperatorStream {
     publisher: artemis_bus::Publisher<OperatorCommand>,
-    next: Instant,
 }
 
 impl OperatorStream {
+    /// Sim ticks between re-publications (10 Hz).
+    pub const PERIOD_TICKS: u64 = 100;
+
     /// A publisher on the stack's bus.
     pub fn new(s: &Stack) -> OperatorStream {
         OperatorStream {
@@ -472,7 +487,6 @@ impl OperatorStream {
                 .bus
                 .publisher::<OperatorCommand>()
                 .expect("operator publisher"),
-            next: Instant::now(),
         }
     }
 
@@ -486,15 +500,17 @@ impl OperatorStream {
         tick: u64,
         timeout: Duration,
     ) {
-        let (publisher, next) = (&mut self.publisher, &mut self.next);
+        let publisher = &mut self.publisher;
+        let mut next: Option<u64> = None;
         let done = s.run_until(timeout, rec, |t| {
-            if Instant::now() >= *next {
-                *next = Instant::now() + Duration::from_millis(100);
+            let now = t.header.seq;
+            if next.is_none_or(|n| now >= n) {
+                next = Some(now + Self::PERIOD_TICKS);
                 cmd.header.seq += 1;
                 cmd.header.stamp_ns = artemis_bus::monotonic_ns();
                 let _ = publisher.publish(cmd);
             }
-            t.header.seq >= tick
+            now >= tick
         });
         assert!(done.is_some(), "sim did not reach {tick}: {}", s.log("sim"));
     }

@@ -28,7 +28,7 @@ struct Args {
     /// Box heights MIN,MAX in m, 0 < MIN <= MAX <= 0.2 (default: the scene's).
     #[arg(long, value_name = "MIN,MAX", value_parser = parse_heights)]
     heights: Option<[f64; 2]>,
-    /// Runs per seed (the operator stream's wall-clock timing varies a run).
+    /// Runs per seed (when a command takes effect varies by a tick or two, and can flip a run).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     runs: u32,
     /// Runs at a time, each a lockstep stack in its own process.
