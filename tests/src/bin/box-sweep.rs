@@ -183,13 +183,34 @@ fn result(child: Child, k: usize, dir: &Path) -> Result<serde_json::Value, Strin
     let text = String::from_utf8_lossy(&out.stdout);
     let log = || {
         let l = std::fs::read_to_string(dir.join(format!("run-{k}.log"))).unwrap_or_default();
-        let tail: Vec<&str> = l.lines().rev().take(5).collect();
-        tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
+        failure_summary(&l)
     };
     if !out.status.success() {
         return Err(format!("the run failed ({}): {}", out.status, log()));
     }
     serde_json::from_str(text.trim()).map_err(|e| format!("unreadable result ({e}): {}", log()))
+}
+
+/// What a failed run's stderr says: the panic message (which carries the process logs, e.g. a
+/// controller that refused its configuration) and where the logs were kept, without the
+/// backtrace; the last lines when there is no panic.
+fn failure_summary(stderr: &str) -> String {
+    let lines: Vec<&str> = stderr.lines().collect();
+    let mut out: Vec<&str> = match lines.iter().position(|l| l.contains("panicked at")) {
+        Some(p) => lines[p + 1..]
+            .iter()
+            .take_while(|l| !l.starts_with("stack backtrace") && !l.starts_with("note: "))
+            .filter(|l| !l.trim().is_empty())
+            .copied()
+            .collect(),
+        None => lines.iter().rev().take(5).rev().copied().collect(),
+    };
+    if let Some(kept) = lines.iter().find(|l| l.starts_with("process logs kept in")) {
+        if !out.contains(kept) {
+            out.push(kept);
+        }
+    }
+    out.join(" | ")
 }
 
 fn main() -> ExitCode {
@@ -322,5 +343,25 @@ fn main() -> ExitCode {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::failure_summary;
+
+    #[test]
+    fn a_failed_run_is_summarised_by_its_panic_message_not_its_backtrace() {
+        let stderr = "thread 'main' panicked at tests/src/stepping.rs:80:17:\n\
+            never reached Walk: artemis-controller: config/controller.toml: walk.x: 1.5 must be in [0, 1]\n\
+            \n\
+            stack backtrace:\n   0: rust_begin_unwind\n   8: core::ops::function::FnOnce::call_once\n\
+            note: Some details are omitted\n\
+            process logs kept in /tmp/artemis-it-x\n";
+        assert_eq!(
+            failure_summary(stderr),
+            "never reached Walk: artemis-controller: config/controller.toml: walk.x: 1.5 must be in [0, 1] | process logs kept in /tmp/artemis-it-x"
+        );
+        assert_eq!(failure_summary("a\nb\nc\nd\ne\nf\n"), "b | c | d | e | f");
     }
 }
