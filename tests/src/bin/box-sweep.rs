@@ -205,10 +205,10 @@ fn failure_summary(stderr: &str) -> String {
             .collect(),
         None => lines.iter().rev().take(5).rev().copied().collect(),
     };
-    if let Some(kept) = lines.iter().find(|l| l.starts_with("process logs kept in")) {
-        if !out.contains(kept) {
-            out.push(kept);
-        }
+    if let Some(kept) = lines.iter().find(|l| l.starts_with("process logs kept in"))
+        && !out.contains(kept)
+    {
+        out.push(kept);
     }
     out.join(" | ")
 }
