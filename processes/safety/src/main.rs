@@ -116,21 +116,9 @@ fn run() -> Result<(), String> {
         .unwrap_or(config.urdf.clone());
     let limits = JointLimits::from_urdf_file(&urdf).map_err(|e| e.to_string())?;
     let (mut suite, link_names, pair_count) = if !args.no_self_collision {
-        // The shapes are generated next to the URDF (models/): a relative path that does not
-        // resolve from the working directory is looked up beside the URDF in use.
-        let mut shapes = config.collision.shapes.clone();
-        if shapes.is_relative()
-            && !shapes.exists()
-            && let (Some(dir), Some(file)) = (urdf.parent(), shapes.file_name())
-        {
-            shapes = dir.join(file);
-        }
-        let collision = artemis_safety::checks::SelfCollision::from_files(
-            &urdf,
-            &shapes,
-            &config.collision.ignore,
-        )
-        .map_err(|e| e.to_string())?;
+        let collision =
+            artemis_safety::checks::SelfCollision::from_config(&urdf, &config.collision)
+                .map_err(|e| e.to_string())?;
         let names = collision.link_names();
         let n = collision.pair_count();
         (

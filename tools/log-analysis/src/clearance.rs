@@ -24,8 +24,6 @@ pub struct SafetyCheck {
     pub check: SelfCollision,
     /// `collision.margin` of the config's start-up behaviour, m.
     pub margin: f64,
-    /// The shape file used (after the lookup beside the URDF).
-    pub shapes: PathBuf,
 }
 
 /// Loads `config` (no overlay: lockstep and real time do not change the collision margin) and
@@ -37,20 +35,14 @@ pub fn load_check(
     urdf: &Path,
     shapes: Option<&Path>,
 ) -> Result<SafetyCheck, String> {
-    let cfg = SafetyConfig::from_file(config, false).map_err(|e| e.to_string())?;
-    let mut shapes = shapes.map_or_else(|| cfg.collision.shapes.clone(), Path::to_path_buf);
-    if shapes.is_relative()
-        && !shapes.exists()
-        && let (Some(dir), Some(file)) = (urdf.parent(), shapes.file_name())
-    {
-        shapes = dir.join(file);
+    let mut cfg = SafetyConfig::from_file(config, false).map_err(|e| e.to_string())?;
+    if let Some(s) = shapes {
+        cfg.collision.shapes = s.to_path_buf();
     }
-    let check = SelfCollision::from_files(urdf, &shapes, &cfg.collision.ignore)
-        .map_err(|e| e.to_string())?;
+    let check = SelfCollision::from_config(urdf, &cfg.collision).map_err(|e| e.to_string())?;
     Ok(SafetyCheck {
         check,
         margin: cfg.thresholds(cfg.default_behaviour).collision.margin,
-        shapes,
     })
 }
 

@@ -213,6 +213,23 @@ impl SelfCollision {
         Self::new(model, &text, &path.display().to_string(), ignore)
     }
 
+    /// Loads the check as `config` (`[collision]` of `safety.toml`) names it, for the model
+    /// `urdf`. The shapes are generated next to the URDF (`models/`): a relative shape path
+    /// that does not resolve from the working directory is looked up beside the URDF in use.
+    pub fn from_config(
+        urdf: &Path,
+        config: &crate::CollisionConfig,
+    ) -> Result<Self, CollisionError> {
+        let mut shapes = config.shapes.clone();
+        if shapes.is_relative()
+            && !shapes.exists()
+            && let (Some(dir), Some(file)) = (urdf.parent(), shapes.file_name())
+        {
+            shapes = dir.join(file);
+        }
+        Self::from_files(urdf, &shapes, &config.ignore)
+    }
+
     /// Builds the check from a model and the shape-file text (`origin` names it in errors).
     pub fn new(
         model: Model,
