@@ -29,17 +29,13 @@ fn set(q: &mut [f64; N_JOINTS], name: &str, v: f64) {
     q[joint_index(name).unwrap()] = v;
 }
 
-/// The `stand` keyframe (as the safety suite's tests): clear of every pair by > 2 cm.
+/// The posture STAND holds (`config/controller.toml` `[stand] posture`): clear of every pair by
+/// > 2 cm.
 fn standing() -> [f64; N_JOINTS] {
-    let mut q = [0.0; N_JOINTS];
-    for side in ["left", "right"] {
-        set(&mut q, &format!("{side}_hip_pitch"), -0.4);
-        set(&mut q, &format!("{side}_knee_pitch"), 0.93);
-        set(&mut q, &format!("{side}_ankle_pitch"), -0.53);
-    }
-    set(&mut q, "left_shoulder_roll", -1.45);
-    set(&mut q, "right_shoulder_roll", 1.45);
-    q
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/controller.toml");
+    artemis_control::ControllerConfig::from_file(path)
+        .unwrap()
+        .stand_posture
 }
 
 /// Standing with the left hip rolled inward by `roll`: the left shin swings toward the right one
