@@ -76,12 +76,18 @@ impl Crossing {
     }
 }
 
+/// Sim ticks a stack for `course` is started for: its walk plus 10 s for STAND, BALANCE and
+/// the start of WALK (a fixed 200 000 ran out for a `--seconds` above 197).
+fn ticks(course: &Course) -> u64 {
+    10_000 + (course.seconds * 1000.0) as u64
+}
+
 /// A lockstep stack named `tag` on `course`'s scene, asking for WALK (hold
 /// [`ONE_STACK`] while it runs).
 pub fn start(tag: &str, course: &Course) -> Session {
     Session::from_stack(Stack::start_lockstep(
         tag,
-        200_000,
+        ticks(course),
         &["--scene", &course.scene],
     ))
 }
@@ -91,7 +97,7 @@ pub fn start(tag: &str, course: &Course) -> Session {
 pub fn start_logged(tag: &str, course: &Course, mcap: &std::path::Path) -> Result<Session, String> {
     let mut s = Stack::new(tag);
     s.spawn_logger(mcap)?;
-    s.spawn_lockstep_with(200_000, &[], &["--scene", &course.scene]);
+    s.spawn_lockstep_with(ticks(course), &[], &["--scene", &course.scene]);
     Ok(Session::from_stack(s))
 }
 

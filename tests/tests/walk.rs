@@ -152,9 +152,9 @@ fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
 /// high over x in [0.5, 4] m, walked at 0.2 m/s. The controller gets no terrain data; it
 /// meets each box as an early touchdown, or as a mid-sole contact the force sensors miss.
 /// With the committed configuration 28 of 28 runs crossed, and 10 of 10 in the sweep; with the
-/// arms 26° wide (tried) 6 of 10. The operator stream's wall-clock timing varies the run
-/// (docs/LOCOMOTION.md, "Blind walking over the box field", where `artemis-box-sweep` measures
-/// other fields and heights the same way).
+/// arms 26° wide (tried) 6 of 10. A tick or two of difference in when a command takes effect
+/// varies the run (docs/LOCOMOTION.md, "Blind walking over the box field", where
+/// `artemis-box-sweep` measures other fields and heights the same way).
 #[test]
 fn walks_blind_across_the_box_field() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());

@@ -152,10 +152,14 @@ struct Job {
 }
 
 impl Job {
+    /// Its seed as printed: the number, or `scene` for the scene's own.
+    fn seed_label(&self) -> String {
+        self.seed.map_or("scene".into(), |s| s.to_string())
+    }
+
     /// Its log under `--logs`.
     fn log(&self, dir: &Path) -> PathBuf {
-        let seed = self.seed.map_or("scene".into(), |s| s.to_string());
-        dir.join(format!("seed-{seed}-run-{}.mcap", self.run))
+        dir.join(format!("seed-{}-run-{}.mcap", self.seed_label(), self.run))
     }
 }
 
@@ -309,7 +313,7 @@ fn main() -> ExitCode {
                 continue;
             }
             let (job, k, child) = running.swap_remove(i);
-            let seed = job.seed.map_or("scene".into(), |s| s.to_string());
+            let seed = job.seed_label();
             let log = args.logs.as_ref().map_or(String::new(), |d| {
                 format!(" (log {})", job.log(d).display())
             });
