@@ -48,6 +48,9 @@ pub struct Balance {
     last_time: f64,
     state: Generalized,
     posture: [f64; N_JOINTS],
+    /// Arm and head targets in force: STAND's posture, or WALK's when BALANCE follows WALK or
+    /// RUN (see [`Balance::keep_walking_arms`]).
+    arms: [f64; N_JOINTS],
     /// The last solution, for status.
     pub last: Option<WbcSolution>,
 }
@@ -74,6 +77,7 @@ impl Balance {
             last_time: 0.0,
             state: Generalized::new(model),
             posture,
+            arms: posture,
             last: None,
         }
     }
@@ -82,6 +86,16 @@ impl Balance {
     pub fn reset(&mut self) {
         self.active = false;
         self.last = None;
+        self.arms = self.posture;
+    }
+
+    /// BALANCE after WALK or RUN holds the arms where walking held them (`walk_posture`'s
+    /// arms, wider than STAND's) until it is left: the capture steps leave the feet wide or
+    /// staggered, and with STAND's arms a thigh came within safety's 1 cm self-collision margin
+    /// of a forearm 2.8 s and 3.3 s into BALANCE after a stop from running (2 of about 30
+    /// lockstep runs of `runs_in_place_with_flight_phases_then_forward`).
+    pub fn keep_walking_arms(&mut self, walk_posture: &[f64; N_JOINTS]) {
+        self.arms[10..].copy_from_slice(&walk_posture[10..]);
     }
 
     /// The whole-body controller.
@@ -171,8 +185,8 @@ impl Balance {
             body_angular: (Vec3::zeros(), Vec3::zeros()),
             stance_points: self.stance_points,
             swing: [None, None],
-            arm_posture: core::array::from_fn(|i| self.posture[10 + i]),
-            head_posture: [self.posture[18], self.posture[19]],
+            arm_posture: core::array::from_fn(|i| self.arms[10 + i]),
+            head_posture: [self.arms[18], self.arms[19]],
         };
         let result = self.wbc.solve(model, &inp);
         let st = self.wbc.state();
@@ -198,5 +212,30 @@ impl Balance {
         out.kd = c.kd;
         out.mode = CommandMode::Command;
         Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ControllerConfig;
+    use std::path::Path;
+
+    #[test]
+    fn balance_after_stepping_keeps_the_walking_arms_until_it_is_left() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let c = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
+        let model = artemis_model::load_default().unwrap();
+        let wbc = Wbc::new(&model, c.balance.wbc, c.balance.solver).unwrap();
+        let mut b = Balance::new(&model, wbc, c.balance, c.stand_posture);
+        assert_eq!(b.arms, c.stand_posture);
+        // The shipped WALK posture holds the arms wider than STAND's, or this tests nothing.
+        assert_ne!(c.walk.posture[10..], c.stand_posture[10..]);
+        b.keep_walking_arms(&c.walk.posture);
+        assert_eq!(b.arms[10..], c.walk.posture[10..]);
+        // The legs are BALANCE's own business (its stance), not the posture's.
+        assert_eq!(b.arms[..10], c.stand_posture[..10]);
+        b.reset();
+        assert_eq!(b.arms, c.stand_posture);
     }
 }

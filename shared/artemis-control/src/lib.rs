@@ -184,6 +184,8 @@ pub struct Planner {
     estimator: Option<artemis_estimation::StateEstimator>,
     balance: balance::Balance,
     walk: walk::Walk,
+    /// WALK's posture, whose arms BALANCE keeps after stepping.
+    walk_posture: [f64; N_JOINTS],
     export: Option<artemis_wbc::export::QpExport>,
 }
 
@@ -215,6 +217,7 @@ impl Planner {
             estimator,
             balance,
             walk,
+            walk_posture: config.walk.posture,
             export: None,
         })
     }
@@ -284,6 +287,10 @@ impl Planner {
             self.balance.reset();
         }
         let stepping = matches!(p.state, FsmState::Walk | FsmState::Run);
+        if p.state == FsmState::Balance && self.walk.phase() != walk::WalkPhase::Idle {
+            // The first BALANCE tick after WALK or RUN (WALK has not been reset yet).
+            self.balance.keep_walking_arms(&self.walk_posture);
+        }
         if !stepping {
             self.walk.reset();
         }
