@@ -184,8 +184,6 @@ pub struct Planner {
     estimator: Option<artemis_estimation::StateEstimator>,
     balance: balance::Balance,
     walk: walk::Walk,
-    /// WALK's posture, whose arms BALANCE keeps after stepping.
-    walk_posture: [f64; N_JOINTS],
     export: Option<artemis_wbc::export::QpExport>,
 }
 
@@ -217,7 +215,6 @@ impl Planner {
             estimator,
             balance,
             walk,
-            walk_posture: config.walk.posture,
             export: None,
         })
     }
@@ -289,7 +286,7 @@ impl Planner {
         let stepping = matches!(p.state, FsmState::Walk | FsmState::Run);
         if p.state == FsmState::Balance && self.walk.phase() != walk::WalkPhase::Idle {
             // The first BALANCE tick after WALK or RUN (WALK has not been reset yet).
-            self.balance.keep_walking_arms(&self.walk_posture);
+            self.balance.keep_walking_arms(self.walk.posture());
         }
         if !stepping {
             self.walk.reset();

@@ -243,6 +243,11 @@ impl Walk {
         self.phase
     }
 
+    /// WALK's posture targets (STAND's, with `[walk] posture`'s overrides).
+    pub fn posture(&self) -> &[f64; N_JOINTS] {
+        &self.posture
+    }
+
     /// Swing phase of each foot for the contact estimator (Eqs. 3.4–3.5).
     pub fn swing_phase(&self) -> [Option<f64>; 2] {
         match self.phase {
