@@ -382,6 +382,24 @@ impl SelfCollision {
             .map(|&(i, j)| (self.link_name(i), self.link_name(j)))
     }
 
+    /// The capsule (or sphere, a zero-length capsule) of `link` in its model body's frame: body
+    /// index, segment ends [m] and radius [m]. `None` if the link has no shape or its shape is
+    /// the box. The WBC's avoidance rows hold pairs of these apart (artemis_wbc::collision).
+    pub fn body_capsule(&self, link: &str) -> Option<(usize, V3, V3, f64)> {
+        let s = self.shapes.iter().find(|s| s.link == link)?;
+        let Geom::Capsule { a, b, radius } = s.geom else {
+            return None;
+        };
+        let in_body = |p: V3| {
+            let mut out = s.t;
+            for (row, x) in out.iter_mut().enumerate() {
+                *x += (0..3).map(|k| s.r[row][k] * p[k]).sum::<f64>();
+            }
+            out
+        };
+        Some((s.body, in_body(a), in_body(b), radius))
+    }
+
     /// True if the pair of links is checked.
     pub fn is_checked(&self, a: &str, b: &str) -> bool {
         self.pair_names()
