@@ -62,7 +62,7 @@ fn the_export_flag_writes_every_qp_and_the_bench_reproduces_the_solutions() {
         let v: serde_json::Value = serde_json::from_str(l).expect("a JSON record");
         assert_eq!(v["format"], "artemis-wbc-qp/1");
         assert_eq!(v["seq"], i as u64, "record {i}");
-        assert_eq!((v["n"].as_u64(), v["m"].as_u64()), (Some(78), Some(150)));
+        assert_eq!((v["n"].as_u64(), v["m"].as_u64()), (Some(84), Some(162)));
         assert_eq!(v["status"], "Solved", "record {i}");
     }
     // The bench reproduces the controller's solutions from the file alone.

@@ -10,8 +10,9 @@
 //! P' = Kᵀ P_qq K + Kᵀ P_qy + P_yq K + P_yy,   q' = Kᵀ (P_qq c₀ + c_q) + P_yq c₀ + c_y.
 //! ```
 //!
-//! It has 52 variables and no equality rows instead of 78 variables and 26 dense equality rows;
-//! the joint-limit rows (which bound `q̈`) become dense rows in `y`, the others stay sparse. The
+//! It has 58 variables and no equality rows instead of 84 variables and 26 dense equality rows;
+//! the joint-limit and self-collision rows (which bound `q̈`) become dense rows in `y`, the
+//! others stay sparse. The
 //! dynamics hold to rounding through the `M` solve (as they do in the full form once the
 //! interior point method takes a full step). The price is one 26 × 26 Cholesky factorisation
 //! and the products above per QP, outside the solver.

@@ -3,8 +3,9 @@
 //! Format: JSON Lines, one QP per line, in clarabel's form
 //! `min ½xᵀPx + qᵀx  s.t.  Ax + s = b,  s ∈ {0}^zero × R₊^nonneg`:
 //! ```json
-//! {"format": "artemis-wbc-qp/1", "seq": 0, "t": 1.234, "n": 78, "m": 150, "zero": 26, "nonneg": 124,
-//!  "blocks": {"qdd": [0, 26], "f": [26, 38], "tau": [38, 58], "slack": [58, 78]},
+//! {"format": "artemis-wbc-qp/1", "seq": 0, "t": 1.234, "n": 84, "m": 162, "zero": 26, "nonneg": 136,
+//!  "blocks": {"qdd": [0, 26], "f": [26, 38], "tau": [38, 58], "slack": [58, 78],
+//!             "collision_slack": [78, 84]},
 //!  "P": {"colptr": [...], "rowval": [...], "nzval": [...]},   // upper triangle, CSC
 //!  "q": [...],
 //!  "A": {"colptr": [...], "rowval": [...], "nzval": [...]},   // CSC, m × n

@@ -3,9 +3,10 @@
 //! The weighted whole-body controller of Section 3.2.6: the QP of Eq. 3.45 with the full
 //! dynamics and torque limits (the variant below Eq. 3.45), solved with clarabel.
 //!
-//! Decision variables `x = [q̈ (26), f (12), τ (20), s (20)]`: generalized accelerations, the
-//! forces of the four contact points (left toe, left heel, right toe, right heel; world axes),
-//! the joint torques and one joint-limit slack per joint. Constraints:
+//! Decision variables `x = [q̈ (26), f (12), τ (20), s (20), s_c (6)]`: generalized
+//! accelerations, the forces of the four contact points (left toe, left heel, right toe, right
+//! heel; world axes), the joint torques, one joint-limit slack per joint and one slack per
+//! self-collision pair. Constraints:
 //! - `M q̈ + h = Sᵀτ + J_cᵀ f` (26 equality rows; `M` carries the reflected inertia of
 //!   Table 4.5, see `artemis_model::crba`);
 //! - per point in contact a friction pyramid `|f_x|, |f_y| ≤ μ f_z` and `0 ≤ f_z ≤ f_max`;
@@ -13,7 +14,9 @@
 //!   regularisation puts its force at exactly zero and the pattern never changes;
 //! - `|τ| ≤ τ_max` (Appendix C);
 //! - joint position and velocity limits as acceleration bounds, softened by the slack
-//!   ([`JointLimits`]; not in Eq. 3.45, which leaves limits to the low-level firmware).
+//!   ([`JointLimits`]; not in Eq. 3.45, which leaves limits to the low-level firmware);
+//! - self-collision avoidance: up to [`collision::MAX_PAIRS`] capsule pairs held apart by
+//!   distance-acceleration bounds with their own slack ([`collision`]; not in Eq. 3.45).
 //!
 //! Tasks (Eq. 3.46 desired accelerations, weights and gains of Tables 4.2–4.3, see
 //! [`params`]): CoM position, body orientation, centroidal angular momentum (desired zero),
@@ -24,6 +27,7 @@
 //! controller passes the state estimate, never simulator ground truth.
 #![deny(missing_docs)]
 
+pub mod collision;
 pub mod condensed;
 pub mod export;
 pub mod params;
@@ -57,10 +61,12 @@ pub const ARM_JOINTS: core::ops::Range<usize> = 10..18;
 pub const HEAD_JOINTS: core::ops::Range<usize> = 18..20;
 
 const NF: usize = 3 * N_POINTS;
-const N: usize = NV + NF + 2 * N_JOINTS;
+const NP: usize = collision::MAX_PAIRS;
 const F0: usize = NV;
 const T0: usize = NV + NF;
 const S0: usize = T0 + N_JOINTS;
+const C0: usize = S0 + N_JOINTS;
+const N: usize = C0 + NP;
 const M_EQ: usize = NV;
 const R_PYR: usize = M_EQ;
 const R_FMIN: usize = R_PYR + 4 * N_POINTS;
@@ -70,18 +76,21 @@ const R_TMIN: usize = R_TMAX + N_JOINTS;
 const R_QMAX: usize = R_TMIN + N_JOINTS;
 const R_QMIN: usize = R_QMAX + N_JOINTS;
 const R_SPOS: usize = R_QMIN + N_JOINTS;
-const M_ALL: usize = R_SPOS + N_JOINTS;
+const R_CA: usize = R_SPOS + N_JOINTS;
+const R_CPOS: usize = R_CA + NP;
+const M_ALL: usize = R_CPOS + NP;
 /// A joint acceleration bound that does not bind (rows that are off keep their place in the
 /// pattern). Far larger bounds (1e6) made clarabel fail without equilibration.
 const LOOSE: f64 = 1e4;
 
 /// The variable blocks of the QP, `(name, start, end)`: `q̈`, contact forces, joint torques,
-/// joint-limit slacks.
-pub const BLOCKS: [(&str, usize, usize); 4] = [
+/// joint-limit slacks, self-collision slacks.
+pub const BLOCKS: [(&str, usize, usize); 5] = [
     ("qdd", 0, NV),
     ("f", F0, T0),
     ("tau", T0, S0),
-    ("slack", S0, N),
+    ("slack", S0, C0),
+    ("collision_slack", C0, N),
 ];
 
 /// Solver settings of the WBC (Section 4.4 for OSQP; these are clarabel's). The fields after
@@ -223,6 +232,8 @@ pub struct WbcSolution {
     pub tau: [f64; N_JOINTS],
     /// The largest joint-limit slack, rad/s² (0 when every limit row holds exactly).
     pub limit_slack: f64,
+    /// The largest self-collision slack, m/s² (0 when every avoidance row holds exactly).
+    pub collision_slack: f64,
     /// Solver outcome.
     pub info: SolveInfo,
 }
@@ -240,6 +251,9 @@ pub struct WbcState {
     pub points: [Vec3; N_POINTS],
     /// Sole positions, world.
     pub soles: [Vec3; 2],
+    /// The self-collision pairs' distances and rates ([`Wbc::set_collision_pairs`] order;
+    /// unused pairs at infinity).
+    pub pairs: [collision::PairState; collision::MAX_PAIRS],
 }
 
 /// Errors building the WBC.
@@ -276,6 +290,9 @@ pub struct Wbc {
     tau_max: [f64; N_JOINTS],
     q_limits: [(f64, f64); N_JOINTS],
     joint_limits: JointLimits,
+    pairs: [Option<[collision::BodyCapsule; 2]>; NP],
+    pair_rows: [[f64; NV]; NP],
+    avoidance: collision::Avoidance,
     state: WbcState,
     last_solve: Option<(SolveInfo, bool)>,
     /// The condensed form (`SolverSettings::condensed`): workspace and its QP.
@@ -361,7 +378,14 @@ impl Wbc {
                 let k = (r - R_QMAX) % N_JOINTS;
                 return c == 6 + k || c == S0 + k;
             }
-            c == S0 + (r - R_SPOS)
+            if r < R_CA {
+                return c == S0 + (r - R_SPOS);
+            }
+            // Avoidance rows: dense over q̈, so any pair fits the pattern.
+            if r < R_CPOS {
+                return c < NV || c == C0 + (r - R_CA);
+            }
+            c == C0 + (r - R_CPOS)
         };
         let a_mask = &a_mask;
         let qp = FixedQp::new(
@@ -382,7 +406,12 @@ impl Wbc {
                     0,
                     M_ALL - M_EQ,
                     |_, _| true,
-                    |r, c| (R_QMAX..R_SPOS).contains(&(M_EQ + r)) || a_mask(M_EQ + r, NV + c),
+                    |r, c| {
+                        let r = M_EQ + r;
+                        (R_QMAX..R_SPOS).contains(&r)
+                            || (R_CA..R_CPOS).contains(&r)
+                            || a_mask(r, NV + c)
+                    },
                     settings.clarabel(),
                 ),
             )
@@ -416,6 +445,9 @@ impl Wbc {
             tau_max,
             q_limits,
             joint_limits: JointLimits::default(),
+            pairs: [None; NP],
+            pair_rows: [[0.0; NV]; NP],
+            avoidance: collision::Avoidance::OFF,
             state: WbcState::default(),
             last_solve: None,
             condensed,
@@ -438,6 +470,38 @@ impl Wbc {
     pub fn set_joint_limits(&mut self, limits: JointLimits) -> Result<(), WbcError> {
         limits.validate().map_err(WbcError::Params)?;
         self.joint_limits = limits;
+        Ok(())
+    }
+
+    /// Sets the capsule pairs the avoidance rows hold apart (at most
+    /// [`collision::MAX_PAIRS`]) and their settings. No pairs or [`collision::Avoidance::OFF`]:
+    /// no row acts.
+    pub fn set_collision_pairs(
+        &mut self,
+        pairs: &[[collision::BodyCapsule; 2]],
+        avoidance: collision::Avoidance,
+    ) -> Result<(), WbcError> {
+        avoidance.validate().map_err(WbcError::Params)?;
+        if pairs.len() > NP {
+            return Err(WbcError::Params(format!(
+                "self_collision.pairs: {} pairs, at most {NP}",
+                pairs.len()
+            )));
+        }
+        for [a, b] in pairs {
+            if a.body == b.body || a.body >= self.data.o_mi.len() || b.body >= self.data.o_mi.len()
+            {
+                return Err(WbcError::Params(format!(
+                    "self_collision.pairs: bodies {} and {} must be two bodies of the model",
+                    a.body, b.body
+                )));
+            }
+        }
+        self.pairs = [None; NP];
+        for (slot, p) in self.pairs.iter_mut().zip(pairs) {
+            *slot = Some(*p);
+        }
+        self.avoidance = avoidance;
         Ok(())
     }
 
@@ -525,9 +589,69 @@ impl Wbc {
         for r in 0..6 {
             hg[r] = (0..NV).map(|c| self.ag[(r, c)] * v[c]).sum();
         }
+        self.update_pairs(model, v);
         self.state.com = com;
         self.state.com_vel = Vec3::new(hg[0], hg[1], hg[2]) / model.total_mass;
         self.state.angular_momentum = Vec3::new(hg[3], hg[4], hg[5]);
+    }
+
+    /// Distances, avoidance rows `J_d` and their `J̇_d v` (see [`collision`]); needs the joint
+    /// Jacobians and the bias accelerations of this state.
+    fn update_pairs(&mut self, model: &Model, v: &[f64]) {
+        let d = &self.data;
+        for i in 0..NP {
+            self.state.pairs[i] = collision::PairState::default();
+            let row = &mut self.pair_rows[i];
+            row.fill(0.0);
+            let Some(caps) = self.pairs[i] else { continue };
+            let world = |c: &collision::BodyCapsule| {
+                let o = &d.o_mi[c.body];
+                (o.r * c.a + o.t, o.r * c.b + o.t)
+            };
+            let (p1, q1) = world(&caps[0]);
+            let (p2, q2) = world(&caps[1]);
+            let (s, t) = collision::closest_segment_params(p1, q1, p2, q2);
+            let c1 = p1 + (q1 - p1) * s;
+            let c2 = p2 + (q2 - p2) * t;
+            let gap = c1 - c2;
+            let norm = gap.norm();
+            if norm < 1e-9 {
+                // Segments cross: no normal; the row stays loose (safety has tripped long before).
+                self.state.pairs[i].distance = -caps[0].radius - caps[1].radius;
+                continue;
+            }
+            let n = gap / norm;
+            let mut bias = 0.0;
+            for (k, (c, pw)) in [(caps[0], c1), (caps[1], c2)].into_iter().enumerate() {
+                let sign = if k == 0 { 1.0 } else { -1.0 };
+                for &col in &model.supports[c.body] {
+                    let lin0 = Vec3::new(
+                        d.j_world[(0, col)],
+                        d.j_world[(1, col)],
+                        d.j_world[(2, col)],
+                    );
+                    let ang = Vec3::new(
+                        d.j_world[(3, col)],
+                        d.j_world[(4, col)],
+                        d.j_world[(5, col)],
+                    );
+                    row[col] += sign * n.dot(&(lin0 + ang.cross(&pw)));
+                }
+                // Classical acceleration of the body point at q̈ = 0 (as frame_jdot_v does for a frame).
+                let o = &d.o_mi[c.body];
+                let r_l = o.r.transpose() * (pw - o.t);
+                let (vb, ab) = (&d.v[c.body], &d.a[c.body]);
+                let v_p = vb.lin + vb.ang.cross(&r_l);
+                let a_p = ab.lin + ab.ang.cross(&r_l) + vb.ang.cross(&v_p);
+                bias += sign * n.dot(&(o.r * a_p));
+            }
+            let rate: f64 = row.iter().zip(v).map(|(a, b)| a * b).sum();
+            self.state.pairs[i] = collision::PairState {
+                distance: norm - caps[0].radius - caps[1].radius,
+                rate,
+                bias,
+            };
+        }
     }
 
     /// `(A_G, Ȧ_G v)` of the last [`Wbc::update_model`].
@@ -578,7 +702,8 @@ impl Wbc {
             qdd: [0.0; NV],
             forces: [Vec3::zeros(); N_POINTS],
             tau: [0.0; N_JOINTS],
-            limit_slack: x[S0..N].iter().fold(0.0, |a: f64, b| a.max(*b)),
+            limit_slack: x[S0..C0].iter().fold(0.0, |a: f64, b| a.max(*b)),
+            collision_slack: x[C0..N].iter().fold(0.0, |a: f64, b| a.max(*b)),
             info,
         };
         sol.qdd.copy_from_slice(&x[..NV]);
@@ -811,6 +936,26 @@ impl Wbc {
             self.qp.set_a(R_SPOS + k, S0 + k, -1.0);
             self.qp.add_diag(S0 + k, jl.slack_weight);
             self.qp.c[S0 + k] = jl.slack_weight;
+        }
+        // Self-collision: −J_d q̈ − s_c ≤ J̇_d v + kp·(d − d_min) + kd·ḋ, −s_c ≤ 0.
+        let av = self.avoidance;
+        for i in 0..NP {
+            let ps = self.state.pairs[i];
+            match av.bound(ps.distance, ps.rate) {
+                Some(rhs) if self.pairs[i].is_some() => {
+                    for (c, &x) in self.pair_rows[i].iter().enumerate() {
+                        if x != 0.0 {
+                            self.qp.set_a(R_CA + i, c, -x);
+                        }
+                    }
+                    self.qp.b[R_CA + i] = (ps.bias + rhs).min(LOOSE);
+                }
+                _ => self.qp.b[R_CA + i] = LOOSE,
+            }
+            self.qp.set_a(R_CA + i, C0 + i, -1.0);
+            self.qp.set_a(R_CPOS + i, C0 + i, -1.0);
+            self.qp.add_diag(C0 + i, av.slack_weight);
+            self.qp.c[C0 + i] = av.slack_weight;
         }
     }
 }

@@ -395,9 +395,10 @@ fn exported_problem_reads_back_rebuilds_and_solves_to_the_same_solution() {
         assert_eq!(rec.a.colptr, a.colptr);
         assert_eq!(rec.q, c);
         assert_eq!(rec.b, b);
-        assert_eq!((rec.n, rec.m, rec.zero, rec.nonneg), (78, 150, 26, 124));
+        assert_eq!((rec.n, rec.m, rec.zero, rec.nonneg), (84, 162, 26, 136));
         assert_eq!(rec.blocks["tau"], [38, 58]);
         assert_eq!(rec.blocks["slack"], [58, 78]);
+        assert_eq!(rec.blocks["collision_slack"], [78, 84]);
         assert_eq!(rec.x.as_deref(), Some(&w.qp().x[..]));
         assert_eq!(rec.status, "Solved");
         let (status, x) = rec.solve(settings.clarabel()).unwrap();
@@ -533,7 +534,7 @@ fn the_condensed_qp_gives_the_full_qps_optimum_and_holds_the_dynamics() {
             }
         }
         // The export sees the full problem and the expanded solution.
-        assert_eq!((cond.qp().n(), cond.qp().m()), (78, 150));
+        assert_eq!((cond.qp().n(), cond.qp().m()), (84, 162));
         assert_eq!(&cond.qp().x[..NV], &b.qdd[..]);
     }
     // Both hold the dynamics to rounding: the interior point method meets linear equalities
@@ -646,4 +647,221 @@ fn an_unreachable_bound_is_met_through_the_slack_at_the_torque_limit() {
         model.effort_limits[k]
     );
     assert!(sol.qdd[6 + k] > 100.0, "knee q̈ {}", sol.qdd[6 + k]);
+}
+
+/// A capsule of `models/artemis-collision.toml` on the body of link `link`.
+fn capsule(
+    model: &Model,
+    link: &str,
+    a: [f64; 3],
+    b: [f64; 3],
+    radius: f64,
+) -> collision::BodyCapsule {
+    let fr = &model.frames[model.frame_index(link).unwrap()];
+    let to_body = |p: [f64; 3]| fr.placement.r * Vec3::from(p) + fr.placement.t;
+    collision::BodyCapsule {
+        body: fr.body,
+        a: to_body(a),
+        b: to_body(b),
+        radius,
+    }
+}
+
+fn adductors(model: &Model) -> [collision::BodyCapsule; 2] {
+    [
+        capsule(
+            model,
+            "left_adductor",
+            [0.0; 3],
+            [0.0, 0.008, -0.1455],
+            0.05,
+        ),
+        capsule(
+            model,
+            "right_adductor",
+            [0.0; 3],
+            [0.0, -0.008, -0.1455],
+            0.05,
+        ),
+    ]
+}
+
+const ON: collision::Avoidance = collision::Avoidance {
+    activation: 1.0,
+    min_distance: 0.02,
+    kp: 400.0,
+    kd: 40.0,
+    slack_weight: 1e3,
+};
+
+#[test]
+fn collision_distance_rate_and_acceleration_match_finite_differences() {
+    let model = load_default().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut w = wbc(&model);
+    let pair = adductors(&model);
+    w.set_collision_pairs(&[pair], ON).unwrap();
+    let mut d = Data::new(&model);
+    for _ in 0..8 {
+        let mut q = stand_q(&model);
+        for k in 0..N_JOINTS {
+            q[7 + k] += rng.random_range(-0.3..0.3);
+        }
+        let v: Vec<f64> = (0..NV).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f64> = (0..NV).map(|_| rng.random_range(-1.0..1.0)).collect();
+        w.update_model(&model, &q, &v);
+        let ps = w.state().pairs[0];
+        // The witness points and the normal at s = 0, as material points of their bodies.
+        let world = |d: &Data, c: &collision::BodyCapsule| {
+            let o = &d.o_mi[c.body];
+            (o.r * c.a + o.t, o.r * c.b + o.t)
+        };
+        artemis_model::forward_kinematics(&model, &mut d, &q, None);
+        let ((p1, q1), (p2, q2)) = (world(&d, &pair[0]), world(&d, &pair[1]));
+        let (s, t) = collision::closest_segment_params(p1, q1, p2, q2);
+        let (c1, c2) = (p1 + (q1 - p1) * s, p2 + (q2 - p2) * t);
+        let n = (c1 - c2).normalize();
+        let local = |c: &collision::BodyCapsule, p: Vec3| {
+            let o = &d.o_mi[c.body];
+            o.r.transpose() * (p - o.t)
+        };
+        let (l1, l2) = (local(&pair[0], c1), local(&pair[1], c2));
+        let at = |d: &mut Data, s: f64| {
+            let dv: Vec<f64> = (0..NV).map(|k| v[k] * s + 0.5 * a[k] * s * s).collect();
+            let mut qs = vec![0.0; model.nq];
+            integrate(&model, &q, &dv, 1.0, &mut qs);
+            artemis_model::forward_kinematics(&model, d, &qs, None);
+            let ((p1, q1), (p2, q2)) = (world(d, &pair[0]), world(d, &pair[1]));
+            let (s, t) = collision::closest_segment_params(p1, q1, p2, q2);
+            let dist =
+                (p1 + (q1 - p1) * s - p2 - (q2 - p2) * t).norm() - pair[0].radius - pair[1].radius;
+            let m = |c: &collision::BodyCapsule, l: Vec3| {
+                let o = &d.o_mi[c.body];
+                o.r * l + o.t
+            };
+            (dist, n.dot(&(m(&pair[0], l1) - m(&pair[1], l2))))
+        };
+        let h = 1e-5;
+        let (dp, gp) = at(&mut d, h);
+        let (dm, gm) = at(&mut d, -h);
+        let (d0, g0) = at(&mut d, 0.0);
+        assert!(
+            (d0 - ps.distance).abs() < 1e-12,
+            "distance {d0} vs {}",
+            ps.distance
+        );
+        let rate = (dp - dm) / (2.0 * h);
+        assert!(
+            (rate - ps.rate).abs() < 1e-6,
+            "ḋ: finite difference {rate}, model {}",
+            ps.rate
+        );
+        // nᵀ(p̈₁ − p̈₂) of the material points: J_d a + J̇_d v exactly.
+        let acc = (gp - 2.0 * g0 + gm) / (h * h);
+        let jd = w.pair_rows[0];
+        let predicted: f64 = jd.iter().zip(&a).map(|(x, y)| x * y).sum::<f64>() + ps.bias;
+        assert!(
+            (acc - predicted).abs() < 1e-3 * (1.0 + acc.abs()),
+            "nᵀ(p̈₁ − p̈₂): finite difference {acc}, model {predicted}"
+        );
+    }
+}
+
+#[test]
+fn the_avoidance_row_decelerates_a_closing_pair_and_is_loose_when_far_or_off() {
+    let model = load_default().unwrap();
+    let q = stand_q(&model);
+    let pair = adductors(&model);
+    let mut w = wbc(&model);
+    w.set_collision_pairs(&[pair], ON).unwrap();
+    let mut off = wbc(&model);
+    off.set_collision_pairs(&[pair], collision::Avoidance::OFF)
+        .unwrap();
+    // Both hips yaw and roll inward: the adductors close at several cm/s.
+    let mut v = vec![0.0; NV];
+    w.update_model(&model, &q, &v);
+    let jd = w.pair_rows[0];
+    for k in 0..10 {
+        v[6 + k] = -jd[6 + k].signum() * 3.0 * (jd[6 + k].abs() > 1e-3) as i32 as f64;
+    }
+    w.update_model(&model, &q, &v);
+    let ps = w.state().pairs[0];
+    assert!(ps.rate < -0.05, "closing rate {}", ps.rate);
+    // The right foot is up (no swing task): its leg is free to open the gap.
+    let inp = input(&w, &q, &v, [true, true, false, false]);
+    let b = off.solve(&model, &inp).unwrap();
+    let jd = w.pair_rows[0];
+    let ddot =
+        |x: &[f64; NV]| -> f64 { jd.iter().zip(x).map(|(j, q)| j * q).sum::<f64>() + ps.bias };
+    // Damping that asks 3 m/s² more separation than the other tasks give (min_distance at
+    // the current distance, so only kd acts): the row must bind, and it can be met.
+    let on = collision::Avoidance {
+        activation: 1.0,
+        min_distance: ps.distance,
+        kp: 400.0,
+        kd: (ddot(&b.qdd) + 0.5) / -ps.rate,
+        // Above what the balance tasks lose by opening the gap on a line foot (at 1e3 the
+        // row takes 3 % of it and the slack the rest), so that the row is met exactly.
+        slack_weight: 1e5,
+    };
+    assert!(on.kd > 0.0, "kd {}", on.kd);
+    w.set_collision_pairs(&[pair], on).unwrap();
+    let a = w.solve_prepared(&model, &inp).unwrap();
+    let need = -on.bound(ps.distance, ps.rate).unwrap();
+    assert!(
+        ddot(&b.qdd) < need - 0.4,
+        "without the row d̈ = {}",
+        ddot(&b.qdd)
+    );
+    assert!(
+        ddot(&a.qdd) >= need - 1e-5 - a.collision_slack,
+        "d̈ = {} < {need} (slack {})",
+        ddot(&a.qdd),
+        a.collision_slack
+    );
+    assert!(a.collision_slack < 1e-6, "slack {}", a.collision_slack);
+    assert!(dynamics_residual(&model, &q, &v, &a) < 1e-6);
+    // Beyond `activation` the row is loose: the same solution as with the rows off.
+    let mut far = wbc(&model);
+    far.set_collision_pairs(
+        &[pair],
+        collision::Avoidance {
+            activation: ps.distance * 0.5,
+            min_distance: 0.0,
+            ..on
+        },
+    )
+    .unwrap();
+    let c = far.solve(&model, &inp).unwrap();
+    for k in 0..NV {
+        // Within the interior point's tolerance (one more loose row moves its path a little).
+        let tol = 1e-4 * (1.0 + b.qdd[k].abs());
+        assert!(
+            (c.qdd[k] - b.qdd[k]).abs() < tol,
+            "q̈[{k}] {} vs {}",
+            c.qdd[k],
+            b.qdd[k]
+        );
+    }
+}
+
+#[test]
+fn collision_settings_and_pairs_are_validated() {
+    let model = load_default().unwrap();
+    let mut w = wbc(&model);
+    let pair = adductors(&model);
+    let bad = collision::Avoidance {
+        min_distance: 2.0,
+        ..ON
+    };
+    let e = w.set_collision_pairs(&[pair], bad).unwrap_err().to_string();
+    assert!(e.contains("min_distance"), "{e}");
+    let same = [pair[0], pair[0]];
+    let e = w.set_collision_pairs(&[same], ON).unwrap_err().to_string();
+    assert!(e.contains("two bodies"), "{e}");
+    let e = w
+        .set_collision_pairs(&[pair; collision::MAX_PAIRS + 1], ON)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("at most"), "{e}");
 }
