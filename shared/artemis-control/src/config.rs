@@ -81,9 +81,39 @@ struct BalanceFile {
 struct WbcFile {
     solver: artemis_wbc::SolverSettings,
     joint_limits: artemis_wbc::JointLimits,
+    #[serde(default)]
+    self_collision: Option<SelfCollisionFile>,
     balance: artemis_wbc::WbcParams,
     walk: artemis_wbc::WbcParams,
     run: artemis_wbc::WbcParams,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SelfCollisionFile {
+    activation: f64,
+    min_distance: f64,
+    kp: f64,
+    kd: f64,
+    slack_weight: f64,
+    shapes: String,
+    pairs: Vec<[String; 2]>,
+}
+
+/// The WBC's self-collision avoidance rows (`[self_collision]` in `wbc.toml`, every behaviour):
+/// link pairs, by name, whose collision capsules the QP holds apart (artemis_wbc::collision).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SelfCollisionConfig {
+    /// Settings of the rows.
+    pub avoidance: Option<artemis_wbc::collision::Avoidance>,
+    /// Link pairs by name.
+    pub pairs: Vec<(String, String)>,
+    /// The `shapes` key as written (relative to `wbc.toml`'s folder).
+    pub shapes_file: String,
+    /// The shape file's text, read by [`ControllerConfig::from_text`]; empty until then.
+    pub shapes_text: String,
+    /// Where `shapes_text` came from (for errors).
+    pub shapes_origin: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -291,6 +321,8 @@ pub struct ControllerConfig {
     pub operator: crate::operator::SetpointLimits,
     /// The `balance.wbc` key as written (relative to the controller file).
     pub balance_wbc_file: String,
+    /// Self-collision avoidance rows of the WBC (off when `wbc.toml` has no `[self_collision]`).
+    pub self_collision: SelfCollisionConfig,
 }
 
 impl ControllerConfig {
@@ -317,6 +349,19 @@ impl ControllerConfig {
             message: e.to_string(),
         })?;
         c.apply_wbc(&wtext, &wp)?;
+        if c.self_collision.avoidance.is_some() {
+            let sc = &mut c.self_collision;
+            let path = wbc_path
+                .parent()
+                .unwrap_or(Path::new("."))
+                .join(&sc.shapes_file);
+            sc.shapes_origin = path.display().to_string();
+            sc.shapes_text = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+                path: wp.clone(),
+                key: "self_collision.shapes".into(),
+                message: format!("cannot read {}: {e}", path.display()),
+            })?;
+        }
         if let Some(rel) = &c.estimation_file {
             let est = artemis_estimation::EstimationConfig::load(dir.join(rel)).map_err(|e| {
                 ConfigError::Invalid {
@@ -375,6 +420,41 @@ impl ControllerConfig {
         self.run.wbc = w.run;
         self.balance.solver = w.solver;
         self.balance.joint_limits = w.joint_limits;
+        self.self_collision = match w.self_collision {
+            None => SelfCollisionConfig::default(),
+            Some(f) => {
+                let avoidance = artemis_wbc::collision::Avoidance {
+                    activation: f.activation,
+                    min_distance: f.min_distance,
+                    kp: f.kp,
+                    kd: f.kd,
+                    slack_weight: f.slack_weight,
+                };
+                let invalid = |message: String| ConfigError::Invalid {
+                    path: origin.into(),
+                    key: "self_collision".into(),
+                    message,
+                };
+                avoidance.validate().map_err(invalid)?;
+                if f.pairs.len() > artemis_wbc::collision::MAX_PAIRS {
+                    return Err(invalid(format!(
+                        "{} pairs, at most {}",
+                        f.pairs.len(),
+                        artemis_wbc::collision::MAX_PAIRS
+                    )));
+                }
+                if let Some([a, _]) = f.pairs.iter().find(|[a, b]| a == b) {
+                    return Err(invalid(format!("pair ({a:?}, {a:?}) names one link twice")));
+                }
+                SelfCollisionConfig {
+                    avoidance: Some(avoidance),
+                    pairs: f.pairs.into_iter().map(|[a, b]| (a, b)).collect(),
+                    shapes_file: f.shapes,
+                    shapes_text: String::new(),
+                    shapes_origin: String::new(),
+                }
+            }
+        };
         Ok(())
     }
 
@@ -564,6 +644,7 @@ impl ControllerConfig {
             estimation: None,
             estimation_file: f.estimation,
             balance_wbc_file: f.balance.wbc.clone(),
+            self_collision: SelfCollisionConfig::default(),
             balance: BalanceConfig {
                 auto: f.balance.auto,
                 settle_time: f.balance.settle_time,
@@ -763,6 +844,41 @@ mod tests {
             .to_string();
         assert!(
             e.contains("wbc.toml") && e.contains("joint_limits.horizon"),
+            "{e}"
+        );
+        // Self-collision rows: bad settings and pairs by key, and a shape file that is not there.
+        let mut c = ControllerConfig::parse(&text, "c.toml").unwrap();
+        for (from, to, want) in [
+            (
+                "min_distance = ",
+                "min_distance = 1.0 #",
+                "below activation",
+            ),
+            ("\nkd = ", "\nkd = -1.0 #", "self_collision.kd"),
+            (
+                "[\"left_femur\", \"left_fore_arm\"]",
+                "[\"left_femur\", \"left_femur\"]",
+                "names one link twice",
+            ),
+            (
+                "pairs = [",
+                "pairs = [[\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"],",
+                "at most 6",
+            ),
+        ] {
+            assert!(wbc.contains(from), "{from}");
+            let e = c
+                .apply_wbc(&wbc.replace(from, to), "w.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("w.toml") && e.contains(want), "{from}: {e}");
+        }
+        std::fs::write(dir.join("wbc.toml"), &wbc).unwrap();
+        let e = ControllerConfig::from_file(dir.join("controller.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("self_collision.shapes") && e.contains("artemis-collision.toml"),
             "{e}"
         );
         let _ = std::fs::remove_dir_all(dir);

@@ -120,6 +120,47 @@ pub enum ControllerError {
     /// The model is not ARTEMIS-sized.
     #[error("model has {0} actuated joints, the controller needs {N_JOINTS}")]
     JointCount(usize),
+    /// A `[self_collision]` pair of `wbc.toml` names a link without a capsule.
+    #[error("wbc.toml self_collision: {0}")]
+    SelfCollision(String),
+}
+
+/// The capsule pairs `config` names, in model body frames (from the shape file safety's
+/// self-collision check uses, so the WBC holds apart exactly what safety measures).
+fn collision_pairs(
+    model: &Model,
+    config: &config::SelfCollisionConfig,
+) -> Result<Vec<[artemis_wbc::collision::BodyCapsule; 2]>, ControllerError> {
+    if config.pairs.is_empty() {
+        return Ok(Vec::new());
+    }
+    let shapes = artemis_safety::checks::SelfCollision::new(
+        model.clone(),
+        &config.shapes_text,
+        &config.shapes_origin,
+        &[],
+    )
+    .map_err(|e| ControllerError::SelfCollision(e.to_string()))?;
+    let capsule = |link: &str| -> Result<artemis_wbc::collision::BodyCapsule, ControllerError> {
+        let (body, a, b, radius) = shapes.body_capsule(link).ok_or_else(|| {
+            ControllerError::SelfCollision(format!(
+                "link {link:?} has no capsule in {} (links with shapes: {})",
+                config.shapes_origin,
+                shapes.link_names().join(", ")
+            ))
+        })?;
+        Ok(artemis_wbc::collision::BodyCapsule {
+            body,
+            a: a.into(),
+            b: b.into(),
+            radius,
+        })
+    };
+    config
+        .pairs
+        .iter()
+        .map(|(a, b)| Ok([capsule(a)?, capsule(b)?]))
+        .collect()
 }
 
 /// What the 500 Hz step needs from the interface tick that starts it.
@@ -194,11 +235,18 @@ impl Planner {
             Some(c) => Some(artemis_estimation::StateEstimator::new(&model, c)?),
             None => None,
         };
+        let pairs = collision_pairs(&model, &config.self_collision)?;
+        let avoidance = config
+            .self_collision
+            .avoidance
+            .unwrap_or(artemis_wbc::collision::Avoidance::OFF);
         let mut wbc = artemis_wbc::Wbc::new(&model, config.balance.wbc, config.balance.solver)?;
         wbc.set_joint_limits(config.balance.joint_limits)?;
+        wbc.set_collision_pairs(&pairs, avoidance)?;
         let balance = balance::Balance::new(&model, wbc, config.balance, config.stand_posture);
         let mut wbc = artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver)?;
         wbc.set_joint_limits(config.balance.joint_limits)?;
+        wbc.set_collision_pairs(&pairs, avoidance)?;
         let walk = walk::Walk::new(
             &model,
             wbc,
@@ -738,6 +786,67 @@ mod tests {
         let config = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
         let model = Model::load(root.join(&config.urdf), root.join(&config.actuators)).unwrap();
         Controller::new(model, config).unwrap()
+    }
+
+    #[test]
+    fn the_wbc_measures_the_configured_pairs_as_safety_does() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let config = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
+        let model = Model::load(root.join(&config.urdf), root.join(&config.actuators)).unwrap();
+        let sc = &config.self_collision;
+        assert!(sc.avoidance.is_some() && sc.pairs.len() == 3, "{sc:?}");
+        let pairs = collision_pairs(&model, sc).unwrap();
+        let mut wbc =
+            artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver).unwrap();
+        wbc.set_collision_pairs(&pairs, sc.avoidance.unwrap())
+            .unwrap();
+        let mut safety =
+            artemis_safety::checks::SelfCollision::new(model.clone(), &sc.shapes_text, "t", &[])
+                .unwrap();
+        // The stand posture, then hips rolled and yawed in (adductors close) and the arms
+        // swung down onto the thighs: distances from 10 cm to overlap.
+        let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for k in 0..40 {
+            let mut joints = config.stand_posture;
+            if k > 0 {
+                for j in joints.iter_mut() {
+                    *j += 0.8 * uniform();
+                }
+            }
+            let mut q = model.neutral();
+            q[..7].copy_from_slice(&[0.3, -0.2, 1.0, 0.1, 0.2, -0.3, 0.927_361_8]);
+            q[7..].copy_from_slice(&joints);
+            wbc.update_model(&model, &q, &[0.0; artemis_wbc::NV]);
+            for (i, (a, b)) in sc.pairs.iter().enumerate() {
+                let want = safety.distance_between(&joints, a, b).unwrap();
+                let got = wbc.state().pairs[i].distance;
+                assert!(
+                    (got - want).abs() < 1e-9,
+                    "posture {k}, {a}–{b}: WBC {got}, safety {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_self_collision_pair_without_a_capsule_is_refused_by_name() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut config = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
+        let model = Model::load(root.join(&config.urdf), root.join(&config.actuators)).unwrap();
+        // The torso is a box and "left_wing" is no link: both refused, naming the link.
+        for bad in ["body", "left_wing"] {
+            config.self_collision.pairs = vec![("left_femur".into(), bad.into())];
+            let e = Planner::new(model.clone(), &config)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("self_collision") && e.contains(bad), "{e}");
+        }
     }
 
     fn inputs(time: f64) -> TickInputs {
