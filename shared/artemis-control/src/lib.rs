@@ -793,8 +793,24 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let config = ControllerConfig::from_file(root.join("config/controller.toml")).unwrap();
         let model = Model::load(root.join(&config.urdf), root.join(&config.actuators)).unwrap();
-        let sc = &config.self_collision;
-        assert!(sc.avoidance.is_some() && sc.pairs.len() == 3, "{sc:?}");
+        let mut sc = config.self_collision.clone();
+        assert!(sc.avoidance.is_some() && !sc.pairs.is_empty(), "{sc:?}");
+        // The configured pairs and more, up to the six slots.
+        for (a, b) in [
+            ("left_adductor", "right_adductor"),
+            ("left_femur", "left_fore_arm"),
+            ("right_femur", "right_fore_arm"),
+            ("left_tibia", "right_tibia"),
+            ("left_femur", "right_tibia"),
+            ("left_foot", "right_foot"),
+        ] {
+            if sc.pairs.len() < artemis_wbc::collision::MAX_PAIRS
+                && !sc.pairs.iter().any(|p| p.0 == a && p.1 == b)
+            {
+                sc.pairs.push((a.into(), b.into()));
+            }
+        }
+        let sc = &sc;
         let pairs = collision_pairs(&model, sc).unwrap();
         let mut wbc =
             artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver).unwrap();

@@ -87,7 +87,7 @@ impl Avoidance {
     /// `d` closing at `−ḋ`, or `None` when the row is loose.
     pub fn bound(&self, d: f64, d_dot: f64) -> Option<f64> {
         (self.activation > 0.0 && d < self.activation)
-            .then(|| self.kp * (d - self.min_distance) + self.kd * d_dot)
+            .then_some(self.kp * (d - self.min_distance) + self.kd * d_dot)
     }
 }
 
