@@ -98,6 +98,8 @@ struct SelfCollisionFile {
     slack_weight: f64,
     shapes: String,
     pairs: Vec<[String; 2]>,
+    #[serde(default)]
+    run_pairs: Option<Vec<[String; 2]>>,
 }
 
 /// The WBC's self-collision avoidance rows (`[self_collision]` in `wbc.toml`, every behaviour):
@@ -108,6 +110,8 @@ pub struct SelfCollisionConfig {
     pub avoidance: Option<artemis_wbc::collision::Avoidance>,
     /// Link pairs by name.
     pub pairs: Vec<(String, String)>,
+    /// Which of `pairs` RUN holds (`run_pairs`, a subset; all when the key is absent).
+    pub held_running: Vec<bool>,
     /// The `shapes` key as written (relative to `wbc.toml`'s folder).
     pub shapes_file: String,
     /// The shape file's text, read by [`ControllerConfig::from_text`]; empty until then.
@@ -446,8 +450,28 @@ impl ControllerConfig {
                 if let Some([a, _]) = f.pairs.iter().find(|[a, b]| a == b) {
                     return Err(invalid(format!("pair ({a:?}, {a:?}) names one link twice")));
                 }
+                let same = |p: &[String; 2], q: &[String; 2]| {
+                    (p[0] == q[0] && p[1] == q[1]) || (p[0] == q[1] && p[1] == q[0])
+                };
+                let held_running = match &f.run_pairs {
+                    None => vec![true; f.pairs.len()],
+                    Some(run) => {
+                        if let Some([a, b]) =
+                            run.iter().find(|r| !f.pairs.iter().any(|p| same(p, r)))
+                        {
+                            return Err(invalid(format!(
+                                "run_pairs ({a:?}, {b:?}) is not one of `pairs`"
+                            )));
+                        }
+                        f.pairs
+                            .iter()
+                            .map(|p| run.iter().any(|r| same(p, r)))
+                            .collect()
+                    }
+                };
                 SelfCollisionConfig {
                     avoidance: Some(avoidance),
+                    held_running,
                     pairs: f.pairs.into_iter().map(|[a, b]| (a, b)).collect(),
                     shapes_file: f.shapes,
                     shapes_text: String::new(),
@@ -861,9 +885,14 @@ mod tests {
                 "names one link twice",
             ),
             (
-                "pairs = [",
-                "pairs = [[\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"],",
+                "\npairs = [",
+                "\npairs = [[\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"], [\"a\", \"b\"],",
                 "at most 6",
+            ),
+            (
+                "\nrun_pairs = [",
+                "\nrun_pairs = [[\"left_tibia\", \"right_tibia\"], ",
+                "run_pairs (\"left_tibia\", \"right_tibia\") is not one of `pairs`",
             ),
         ] {
             assert!(wbc.contains(from), "{from}");

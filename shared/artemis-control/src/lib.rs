@@ -247,7 +247,7 @@ impl Planner {
         let mut wbc = artemis_wbc::Wbc::new(&model, config.walk.wbc, config.balance.solver)?;
         wbc.set_joint_limits(config.balance.joint_limits)?;
         wbc.set_collision_pairs(&pairs, avoidance)?;
-        let walk = walk::Walk::new(
+        let mut walk = walk::Walk::new(
             &model,
             wbc,
             (config.walk, config.run),
@@ -258,6 +258,7 @@ impl Planner {
                 config.balance.max_tracking_error,
             ),
         );
+        walk.set_run_pairs(&config.self_collision.held_running);
         Ok(Planner {
             model,
             estimator,

@@ -129,6 +129,8 @@ pub struct Walk {
     wbc: Wbc,
     config: WalkConfig,
     run: RunConfig,
+    /// The self-collision pairs the WBC holds in the running set (`run_pairs`).
+    run_pairs_held: [bool; artemis_wbc::collision::MAX_PAIRS],
     run_planner: FootstepPlanner,
     /// The lift-off percentage in force, slewed toward RUN's set-point (1 in WALK).
     lift_off: f64,
@@ -188,6 +190,7 @@ impl Walk {
             wbc,
             config,
             run,
+            run_pairs_held: [true; artemis_wbc::collision::MAX_PAIRS],
             run_planner: FootstepPlanner::new(run.footstep),
             lift_off: 1.0,
             ran: false,
@@ -224,6 +227,14 @@ impl Walk {
             state: Generalized::new(model),
             posture,
             last: None,
+        }
+    }
+
+    /// Which self-collision pairs (in `[self_collision] pairs` order) the WBC holds while
+    /// running (`run_pairs`); WALK holds them all.
+    pub fn set_run_pairs(&mut self, held: &[bool]) {
+        for (slot, h) in self.run_pairs_held.iter_mut().zip(held) {
+            *slot = *h;
         }
     }
 
@@ -669,6 +680,11 @@ impl Walk {
             }
         };
         let _ = self.wbc.set_params(params);
+        self.wbc.hold_collision_pairs(if running_set {
+            self.run_pairs_held
+        } else {
+            [true; artemis_wbc::collision::MAX_PAIRS]
+        });
 
         // Step 7: the whole-body QP.
         let contact = [desired[0], desired[0], desired[1], desired[1]];

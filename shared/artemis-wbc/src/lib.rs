@@ -291,6 +291,7 @@ pub struct Wbc {
     q_limits: [(f64, f64); N_JOINTS],
     joint_limits: JointLimits,
     pairs: [Option<[collision::BodyCapsule; 2]>; NP],
+    pairs_held: [bool; NP],
     pair_rows: [[f64; NV]; NP],
     avoidance: collision::Avoidance,
     state: WbcState,
@@ -446,6 +447,7 @@ impl Wbc {
             q_limits,
             joint_limits: JointLimits::default(),
             pairs: [None; NP],
+            pairs_held: [true; NP],
             pair_rows: [[0.0; NV]; NP],
             avoidance: collision::Avoidance::OFF,
             state: WbcState::default(),
@@ -502,7 +504,15 @@ impl Wbc {
             *slot = Some(*p);
         }
         self.avoidance = avoidance;
+        self.pairs_held = [true; NP];
         Ok(())
+    }
+
+    /// Which of the [`Wbc::set_collision_pairs`] pairs the rows hold (`held[i]` for pair `i`;
+    /// all after `set_collision_pairs`). A pair not held is still measured in
+    /// [`WbcState::pairs`]; its row is loose. For switching behaviours in the loop: no allocation.
+    pub fn hold_collision_pairs(&mut self, held: [bool; NP]) {
+        self.pairs_held = held;
     }
 
     /// Kinematics of the last solve.
@@ -942,7 +952,7 @@ impl Wbc {
         for i in 0..NP {
             let ps = self.state.pairs[i];
             match av.bound(ps.distance, ps.rate) {
-                Some(rhs) if self.pairs[i].is_some() => {
+                Some(rhs) if self.pairs[i].is_some() && self.pairs_held[i] => {
                     for (c, &x) in self.pair_rows[i].iter().enumerate() {
                         if x != 0.0 {
                             self.qp.set_a(R_CA + i, c, -x);

@@ -833,15 +833,21 @@ fn the_avoidance_row_decelerates_a_closing_pair_and_is_loose_when_far_or_off() {
     )
     .unwrap();
     let c = far.solve(&model, &inp).unwrap();
-    for k in 0..NV {
-        // Within the interior point's tolerance (one more loose row moves its path a little).
-        let tol = 1e-4 * (1.0 + b.qdd[k].abs());
-        assert!(
-            (c.qdd[k] - b.qdd[k]).abs() < tol,
-            "q̈[{k}] {} vs {}",
-            c.qdd[k],
-            b.qdd[k]
-        );
+    // A pair set not to be held (RUN's choice) is loose too, and still measured.
+    w.hold_collision_pairs([false; collision::MAX_PAIRS]);
+    let e = w.solve(&model, &inp).unwrap();
+    assert_eq!(w.state().pairs[0].distance, ps.distance);
+    for x in [&c, &e] {
+        for k in 0..NV {
+            // Within the interior point's tolerance (one more loose row moves its path a little).
+            let tol = 1e-4 * (1.0 + b.qdd[k].abs());
+            assert!(
+                (x.qdd[k] - b.qdd[k]).abs() < tol,
+                "q̈[{k}] {} vs {}",
+                x.qdd[k],
+                b.qdd[k]
+            );
+        }
     }
 }
 
