@@ -251,12 +251,15 @@ fn silent_actuator_while_running_damps_everything_and_is_reported() {
         missing: vec![3],
         ..Faults::default()
     });
-    let lost_at = Instant::now();
     feed("damping on the silent actuator", &mut last, &|l| {
         l.error[2] & artemis_hw::NO_REPLY != 0
             && torque_enable(&r.lower, 4) == 3
             && torque_enable(&r.upper, 1) == 3
     });
+    // Timed from the damping seen, not from the fault: on a loaded machine the loop runs slower
+    // than 1 kHz and the 200 missed cycles take longer, so a fixed window from the fault could
+    // close before any once-a-second report counted a lost tick.
+    let lost_at = Instant::now();
     assert_eq!(last.error[2] & artemis_hw::NO_REPLY, artemis_hw::NO_REPLY);
     assert_eq!(last.error[3], 0);
     assert_eq!(torque_enable(&r.lower, 4), 3);
