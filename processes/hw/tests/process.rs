@@ -17,9 +17,16 @@ struct Rig {
     /// Removed when the rig drops.
     config: tempfile::TempPath,
     prefix: BusConfig,
+    /// One rig at a time: each runs a 1 kHz process and two emulated chains on wall time, and
+    /// five at once on two loaded cores starved them (an actuator of the healthy chain missed
+    /// its replies too, in one `.ci/run`).
+    _one_at_a_time: std::sync::MutexGuard<'static, ()>,
 }
 
+static ONE_RIG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn rig(tag: &str) -> Rig {
+    let one = ONE_RIG.lock().unwrap_or_else(|e| e.into_inner());
     let mut l: Vec<Device> = (1..=10).map(|i| Device::new(i, Kind::Actuator)).collect();
     for id in [11, 12] {
         let mut d = Device::new(id, Kind::ContactSensor);
@@ -55,6 +62,7 @@ fn rig(tag: &str) -> Rig {
         upper,
         config,
         prefix: BusConfig::unique_for_test(tag),
+        _one_at_a_time: one,
     }
 }
 
