@@ -91,42 +91,8 @@ impl Avoidance {
     }
 }
 
-/// Parameters `(s, t)` ∈ [0, 1]² of the closest points `p₁ + s·(q₁ − p₁)` and
-/// `p₂ + t·(q₂ − p₂)` of two segments (Ericson, *Real-Time Collision Detection*, 5.1.9).
-pub fn closest_segment_params(p1: Vec3, q1: Vec3, p2: Vec3, q2: Vec3) -> (f64, f64) {
-    const EPS: f64 = 1e-12;
-    let d1 = q1 - p1;
-    let d2 = q2 - p2;
-    let r = p1 - p2;
-    let a = d1.dot(&d1);
-    let e = d2.dot(&d2);
-    let f = d2.dot(&r);
-    if a <= EPS && e <= EPS {
-        return (0.0, 0.0);
-    }
-    if a <= EPS {
-        return (0.0, (f / e).clamp(0.0, 1.0));
-    }
-    let c = d1.dot(&r);
-    if e <= EPS {
-        return ((-c / a).clamp(0.0, 1.0), 0.0);
-    }
-    let b = d1.dot(&d2);
-    let denom = a * e - b * b;
-    let s = if denom > EPS * a * e {
-        ((b * f - c * e) / denom).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let t = (b * s + f) / e;
-    if t < 0.0 {
-        ((-c / a).clamp(0.0, 1.0), 0.0)
-    } else if t > 1.0 {
-        (((b - c) / a).clamp(0.0, 1.0), 1.0)
-    } else {
-        (s, t)
-    }
-}
+/// The closest points of two segments (Ericson 5.1.9); shared with safety's self-collision check.
+pub use artemis_model::spatial::closest_segment_params;
 
 /// One pair's distance, its rate and its acceleration row, from the last model update.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -19,6 +19,7 @@
 
 use crate::{Check, CheckContext, Quantity, Rule, Subject, TickInput, Trip};
 use artemis_joints::N_JOINTS;
+use artemis_model::spatial::{Vec3, closest_segment_params};
 use artemis_model::{Data, Model, forward_kinematics};
 use parry3d_f64::math::{Pose, Rot3, Vec3 as PVec3};
 use parry3d_f64::shape::{Capsule, Cuboid};
@@ -142,49 +143,9 @@ fn axpy(p: V3, s: f64, d: V3) -> V3 {
 
 /// Squared distance between segments p1–q1 and p2–q2 (Ericson 5.1.9, closed form).
 fn segment_segment_dist2(p1: V3, q1: V3, p2: V3, q2: V3) -> f64 {
-    const EPS: f64 = 1e-12;
-    let d1 = sub(q1, p1);
-    let d2 = sub(q2, p2);
-    let r = sub(p1, p2);
-    let a = dot(d1, d1);
-    let e = dot(d2, d2);
-    let f = dot(d2, r);
-    let (s, t);
-    if a <= EPS && e <= EPS {
-        return dot(r, r);
-    }
-    if a <= EPS {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = dot(d1, r);
-        if e <= EPS {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = dot(d1, d2);
-            let denom = a * e - b * b;
-            let s0 = if denom > EPS * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t = 0.0;
-                s = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t = 1.0;
-                s = ((b - c) / a).clamp(0.0, 1.0);
-            } else {
-                t = t0;
-                s = s0;
-            }
-        }
-    }
-    let c1 = axpy(p1, s, d1);
-    let c2 = axpy(p2, t, d2);
-    let d = sub(c1, c2);
+    let v = |x: V3| Vec3::new(x[0], x[1], x[2]);
+    let (s, t) = closest_segment_params(v(p1), v(q1), v(p2), v(q2));
+    let d = sub(axpy(p1, s, sub(q1, p1)), axpy(p2, t, sub(q2, p2)));
     dot(d, d)
 }
 
