@@ -439,6 +439,8 @@ pub struct Controller {
     operator_time: f64,
     last_out: JointCommandOut,
     handover_from: Option<JointCommandOut>,
+    /// Blend time of the hand-over in progress [s]; 0 takes the new command at once.
+    handover_time: f64,
 }
 
 impl Controller {
@@ -483,6 +485,7 @@ impl Controller {
             operator_time: f64::NEG_INFINITY,
             last_out: JointCommandOut::default(),
             handover_from: None,
+            handover_time: 0.0,
         })
     }
 
@@ -591,11 +594,18 @@ impl Controller {
             if next == FsmState::Stand {
                 self.enter_stand(inp, matches!(prev, FsmState::Balance) || is_stepping(prev));
             }
-            // WALK, and BALANCE after WALK or RUN, blend from the command last sent.
-            self.handover_from = match (prev, next) {
-                (FsmState::Stand, FsmState::Balance) => None,
-                (_, FsmState::Walk | FsmState::Run | FsmState::Balance) => Some(self.last_out),
-                _ => None,
+            // WALK and RUN blend from the command last sent. BALANCE after WALK or RUN takes
+            // over at once: the stop's last WBC command is already double support, and held
+            // as the blend's frozen end for half a second (open loop, the robot moving on) it
+            // lifted the CoM 2 cm and ran it forward over the toes in 1 of 25 lockstep stops
+            // from RUN.
+            (self.handover_from, self.handover_time) = match (prev, next) {
+                (FsmState::Stand, FsmState::Balance) => (None, self.config.balance.handover_time),
+                (FsmState::Walk | FsmState::Run, FsmState::Balance) => (Some(self.last_out), 0.0),
+                (_, FsmState::Walk | FsmState::Run) => {
+                    (Some(self.last_out), self.config.balance.handover_time)
+                }
+                _ => (None, self.config.balance.handover_time),
             };
         }
         // STAND's command is computed in STAND and BALANCE: BALANCE blends from it and falls
@@ -724,7 +734,11 @@ impl Controller {
             wbc.q_des[k] = (wbc.q_des[k] + wbc.dq_des[k] * dt)
                 .clamp(self.model.lower_limits[k], self.model.upper_limits[k]);
         }
-        let (s, _) = min_jerk((inp.time - self.state_since) / self.config.balance.handover_time);
+        let s = if self.handover_time > 0.0 {
+            min_jerk((inp.time - self.state_since) / self.handover_time).0
+        } else {
+            1.0
+        };
         for k in 0..N_JOINTS {
             let mix = |a: f64, b: f64| (1.0 - s) * a + s * b;
             out.q_des[k] = mix(stand.q_des[k], wbc.q_des[k]);
