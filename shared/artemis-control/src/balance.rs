@@ -38,6 +38,8 @@ pub struct Balance {
     stance_points: [Vec3; 4],
     support_center: Vec3,
     ground_z: f64,
+    /// When BALANCE was entered [s].
+    entered: f64,
     heading: f64,
     height: f64,
     /// The CoM target in force: it moves from where the CoM was on entry to over the support
@@ -69,6 +71,7 @@ impl Balance {
             stance_points: [Vec3::zeros(); 4],
             support_center: Vec3::zeros(),
             ground_z: 0.0,
+            entered: 0.0,
             heading: 0.0,
             height: 0.0,
             com_ref: Vec3::zeros(),
@@ -96,6 +99,13 @@ impl Balance {
     /// lockstep runs of `runs_in_place_with_flight_phases_then_forward`).
     pub fn keep_walking_arms(&mut self, walk_posture: &[f64; N_JOINTS]) {
         self.arms[10..].copy_from_slice(&walk_posture[10..]);
+    }
+
+    /// Holds the support at `points` (flattened per foot) and its centre.
+    fn hold_support(&mut self, points: &[Vec3; 4]) {
+        self.stance_points = flat_feet(*points);
+        self.support_center = self.stance_points.iter().sum::<Vec3>() / 4.0;
+        self.ground_z = self.support_center.z;
     }
 
     /// The whole-body controller.
@@ -131,9 +141,8 @@ impl Balance {
             // support centre.
             self.wbc.update_model(model, &self.state.q, &self.state.v);
             let st = *self.wbc.state();
-            self.stance_points = st.points;
-            self.support_center = st.points.iter().sum::<Vec3>() / 4.0;
-            self.ground_z = self.support_center.z;
+            self.hold_support(&st.points);
+            self.entered = time;
             let rpy = roll_pitch_yaw(&quat_xyzw_to_matrix(est.base_quat));
             self.heading = rpy[2];
             self.height = st.com.z - self.ground_z;
@@ -147,6 +156,12 @@ impl Balance {
         }
         let dt = (time - self.last_time).clamp(0.0, 0.01);
         self.last_time = time;
+        if time - self.entered < self.config.foot_settle_time {
+            // The feet as measured (last solve's kinematics): a foot still sliding or rocking
+            // flat is held where it ends up, not dragged back to where it first touched.
+            let points = self.wbc.state().points;
+            self.hold_support(&points);
+        }
         let c = &self.config;
         self.height = setpoint.com_height.unwrap_or(self.height);
         for k in 0..3 {
@@ -215,11 +230,41 @@ impl Balance {
     }
 }
 
+/// Each foot's toe and heel points on the ground under its lower one, as WALK holds a foot at
+/// touchdown. BALANCE after a stop starts on the touchdown of the last step, often a foot that
+/// landed heel or toe first: held pitched, its raised end would never bear the force the WBC
+/// plans on it, and the real support would be a triangle whose diagonal runs through the
+/// support centre, the CoM target.
+fn flat_feet(mut points: [Vec3; 4]) -> [Vec3; 4] {
+    for f in 0..2 {
+        let z = points[2 * f].z.min(points[2 * f + 1].z);
+        points[2 * f].z = z;
+        points[2 * f + 1].z = z;
+    }
+    points
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::ControllerConfig;
     use std::path::Path;
+
+    #[test]
+    fn a_pitched_foot_is_held_flat_under_its_lower_end() {
+        // Left foot landed heel first (toe 2 cm up), right foot toe first (heel 1 cm up).
+        let p = [
+            Vec3::new(0.1, 0.1, 0.02),
+            Vec3::new(-0.1, 0.1, 0.0),
+            Vec3::new(0.15, -0.1, 0.005),
+            Vec3::new(-0.05, -0.1, 0.015),
+        ];
+        let f = flat_feet(p);
+        for (k, z) in [0.0, 0.0, 0.005, 0.005].into_iter().enumerate() {
+            assert_eq!(f[k].z, z, "point {k}");
+            assert_eq!((f[k].x, f[k].y), (p[k].x, p[k].y), "point {k}");
+        }
+    }
 
     #[test]
     fn balance_after_stepping_keeps_the_walking_arms_until_it_is_left() {

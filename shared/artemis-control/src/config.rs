@@ -71,6 +71,7 @@ struct BalanceFile {
     max_tracking_error: f64,
     com_rate: f64,
     angle_rate: f64,
+    foot_settle_time: f64,
     #[serde(default)]
     com_offset: [f64; 2],
     gains: BTreeMap<String, Gains>,
@@ -243,6 +244,9 @@ pub struct BalanceConfig {
     pub com_rate: f64,
     /// Rate limit of body orientation set-point changes [rad/s].
     pub angle_rate: f64,
+    /// For this long after entry the held stance points follow the measured ones [s]: a stop
+    /// hands over on the touchdown of its last step, whose foot is still settling.
+    pub foot_settle_time: f64,
     /// CoM target offset from the support centre, world x and y [m].
     pub com_offset: [f64; 2],
     /// Joint PD gains in BALANCE, canonical order.
@@ -633,6 +637,7 @@ impl ControllerConfig {
             ("balance.max_tracking_error", b.max_tracking_error),
             ("balance.com_rate", b.com_rate),
             ("balance.angle_rate", b.angle_rate),
+            ("balance.foot_settle_time", b.foot_settle_time),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(invalid(key.into(), format!("{v} must be > 0")));
@@ -677,6 +682,7 @@ impl ControllerConfig {
                 max_tracking_error: f.balance.max_tracking_error,
                 com_rate: f.balance.com_rate,
                 angle_rate: f.balance.angle_rate,
+                foot_settle_time: f.balance.foot_settle_time,
                 com_offset: f.balance.com_offset,
                 kp: bkp,
                 kd: bkd,
