@@ -213,6 +213,17 @@ impl Session {
         ]
     }
 
+    /// The largest horizontal distance of the controller's CoM estimate from its CoM target
+    /// over `[from, to]` (both in the estimator's world), m: a BALANCE that holds its CoM over
+    /// the support keeps this to millimetres.
+    pub fn max_com_error_xy(&self, from: u64, to: u64) -> f64 {
+        self.statuses(from, to)
+            .map(|c| {
+                (c.com_position[0] - c.com_target[0]).hypot(c.com_position[1] - c.com_target[1])
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Touchdowns (desired contact 0 → 1) in `[from, to]`.
     pub fn touchdowns(&self, from: u64, to: u64) -> usize {
         let mut prev: Option<[u8; 2]> = None;

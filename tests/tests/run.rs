@@ -110,10 +110,16 @@ fn runs_in_place_with_flight_phases_then_forward() {
         &[FsmState::Run, FsmState::Walk, FsmState::Balance],
     );
     r.assert_walking(balance, at(end), FsmState::Balance);
+    // BALANCE holds the CoM over its support. When it held the last step's foot where it first
+    // touched, the CoM sat 3 cm off its target at rest, or tipped over (5 of 25 stops).
+    let held = r.max_com_error_xy(at(end - 4.0), at(end));
     eprintln!(
-        "stopped from 0.4 m/s running into BALANCE {:.2} s after the request",
-        (balance - asked) as f64 * 1e-3
+        "stopped from 0.4 m/s running into BALANCE {:.2} s after the request; CoM within \
+         {:.1} mm of its target over the last 4 s",
+        (balance - asked) as f64 * 1e-3,
+        held * 1e3
     );
+    assert!(held < 0.01, "CoM {held} m from its target in BALANCE");
 }
 
 /// The live walk–run continuum (Section 4.3.2): 5 walk → run → walk cycles at 0.5 m/s without a

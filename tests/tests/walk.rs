@@ -69,10 +69,14 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
         .map(|c| c.tick)
         .unwrap_or_else(|| panic!("never stopped into BALANCE: {}", r.s.log("controller")));
     r.assert_walking(balance, at(end), FsmState::Balance);
+    let held = r.max_com_error_xy(at(end - 4.0), at(end));
     eprintln!(
-        "stopped into BALANCE {:.2} s after the request",
-        (balance - at(end - 10.0)) as f64 * 1e-3
+        "stopped into BALANCE {:.2} s after the request; CoM within {:.1} mm of its target \
+         over the last 4 s",
+        (balance - at(end - 10.0)) as f64 * 1e-3,
+        held * 1e3
     );
+    assert!(held < 0.01, "CoM {held} m from its target in BALANCE");
 }
 
 /// Forward speed held for 20 s in CI (ramped at the `[walk.commands]` slew limit). With a
