@@ -161,6 +161,7 @@ struct WalkFile {
     early_touchdown_com_weight: f64,
     blocked_touchdown_phase: f64,
     blocked_touchdown_height: f64,
+    step_time_adaptation: StepTimeAdaptation,
     #[serde(default)]
     posture: BTreeMap<String, f64>,
     commands: artemis_locomotion::commands::CommandConfig,
@@ -168,6 +169,39 @@ struct WalkFile {
     footstep: artemis_locomotion::footstep::FootstepConfig,
     swing: artemis_locomotion::swing::SwingConfig,
     gains: BTreeMap<String, Gains>,
+}
+
+/// Step-time adaptation while walking (`[walk.step_time_adaptation]`): a swing whose footstep
+/// the crossing bound (`min_width`) holds back by more than `inward` [m], past swing phase
+/// `min_phase`, ends `remaining` [s] from then, so that the other foot, on the side the CoM
+/// falls toward, lifts off sooner to catch it. Not in the dissertation, whose swing time is
+/// fixed per gait.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepTimeAdaptation {
+    /// On or off.
+    pub enabled: bool,
+    /// Inward hold-back of the footstep that ends a swing early [m].
+    pub inward: f64,
+    /// Earliest swing phase at which a swing is shortened.
+    pub min_phase: f64,
+    /// Swing time left after shortening [s].
+    pub remaining: f64,
+}
+
+impl StepTimeAdaptation {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.inward >= 0.0 && self.inward.is_finite()) {
+            return Err(format!("inward {} must be finite and >= 0", self.inward));
+        }
+        if !(0.0..=1.0).contains(&self.min_phase) {
+            return Err(format!("min_phase {} must be in [0, 1]", self.min_phase));
+        }
+        if !(self.remaining >= 0.05 && self.remaining.is_finite()) {
+            return Err(format!("remaining {} must be at least 0.05 s", self.remaining));
+        }
+        Ok(())
+    }
 }
 
 /// WALK parameters (`[walk]` in `config/controller.toml`, WBC weights in `wbc.toml`).
@@ -207,6 +241,8 @@ pub struct WalkConfig {
     pub blocked_touchdown_phase: f64,
     /// See `blocked_touchdown_phase` [m].
     pub blocked_touchdown_height: f64,
+    /// Walking swings that end early when their footstep is held back from crossing.
+    pub step_time_adaptation: StepTimeAdaptation,
     /// Arm and head posture targets in WALK: the standing posture with `[walk] posture`'s
     /// overrides (arms held wider, clear of the swinging thighs).
     pub posture: [f64; N_JOINTS],
@@ -553,6 +589,9 @@ impl ControllerConfig {
                 return Err(invalid(key.into(), format!("{v} must be finite and >= 0")));
             }
         }
+        w.step_time_adaptation
+            .validate()
+            .map_err(|m| invalid("walk.step_time_adaptation".into(), m))?;
         if !(0.0..=1.0).contains(&w.blocked_touchdown_phase) {
             return Err(invalid(
                 "walk.blocked_touchdown_phase".into(),
@@ -703,6 +742,7 @@ impl ControllerConfig {
                 early_touchdown_com_weight: w.early_touchdown_com_weight,
                 blocked_touchdown_phase: w.blocked_touchdown_phase,
                 blocked_touchdown_height: w.blocked_touchdown_height,
+                step_time_adaptation: w.step_time_adaptation,
                 posture: walk_posture,
                 commands: w.commands,
                 gait: w.gait,

@@ -324,6 +324,23 @@ impl GaitScheduler {
         None
     }
 
+    /// Shortens the swing of foot `f` under way to end at `end` (step-time adaptation); a
+    /// later `end` changes nothing. Walking, the other foot's lift-off follows the new end.
+    pub fn end_swing_at(&mut self, f: usize, end: f64) {
+        if !self.swinging[f] {
+            return;
+        }
+        let t = (end - self.phase_start[f]).max(0.05);
+        if t < self.swing_duration[f] {
+            self.swing_duration[f] = t;
+            if self.next_foot != f {
+                self.next_lift = self
+                    .next_lift
+                    .min(self.phase_start[f] + self.lift_off_percentage * t);
+            }
+        }
+    }
+
     /// The bookkeeping of foot `f` (Section 4.3, step 4).
     pub fn timing(&self, f: usize) -> FootTiming {
         let t = if self.swinging[f] {
@@ -561,6 +578,39 @@ mod tests {
             })
         ));
         assert_eq!(g.update(t_down, [true, true]), Some(GaitEvent::LiftOff(0)));
+    }
+
+    #[test]
+    fn a_shortened_swing_lands_at_its_new_end_and_the_other_foot_follows() {
+        let mut g = GaitScheduler::new(GaitConfig {
+            swing_time: 0.4,
+            early_touchdown: 1.0,
+            min_stance: 0.02,
+            ..GaitConfig::default()
+        });
+        g.start(0.0, 0);
+        assert_eq!(g.update(0.0, [true, true]), Some(GaitEvent::LiftOff(0)));
+        assert_eq!(g.update(0.2, [true, true]), None);
+        // Half-way, the swing is cut to end 0.12 s from now; a later end changes nothing.
+        g.end_swing_at(0, 0.32);
+        g.end_swing_at(0, 0.38);
+        assert!((g.timing(0).remaining_swing - 0.12).abs() < 1e-12);
+        assert!((g.timing(0).swing_phase - 0.2 / 0.32).abs() < 1e-12);
+        assert_eq!(g.update(0.31, [true, true]), None);
+        // On time at the new end (not early), and the right foot lifts at once, not at 0.4 s.
+        assert!(matches!(
+            g.update(0.32 + 1e-10, [true, true]),
+            Some(GaitEvent::Touchdown {
+                foot: 0,
+                early: false,
+                late: false
+            })
+        ));
+        assert_eq!(g.update(0.34, [true, true]), Some(GaitEvent::LiftOff(1)));
+        // The next swing has the full swing time; a foot on the ground is never shortened.
+        assert_eq!(g.timing(1).remaining_swing, 0.4);
+        g.end_swing_at(0, 0.35);
+        assert!(!g.timing(0).swinging);
     }
 
     #[test]

@@ -240,6 +240,15 @@ impl SwingTrajectory {
         self.pz = Poly::constant(pos[2], time, self.swing_time);
     }
 
+    /// Ends the swing at `end` instead (step-time adaptation): the next
+    /// [`SwingTrajectory::update`] re-solves to it. A later `end` changes nothing.
+    pub fn end_at(&mut self, end: f64) {
+        let t = (end - self.start_time).max(0.05);
+        if t < self.swing_time {
+            self.swing_time = t;
+        }
+    }
+
     /// Re-solves from the current desired state at `time` to `footstep` (world) with yaw
     /// `yaw`. Inside the freeze window only the yaw target changes nothing; returns the
     /// solve error if clarabel fails (the previous trajectory is kept).
@@ -389,6 +398,35 @@ mod tests {
         // The quintic at rest-to-rest is the minimum-jerk-like symmetric profile: half way.
         assert!(close(mid.pos[0], 0.25, 1e-6));
         assert!(close(mid.yaw, 0.15, 1e-12) && close(a.yaw_rate, 0.75, 1e-12));
+    }
+
+    #[test]
+    fn a_swing_ended_early_reaches_its_footstep_at_rest_at_the_new_end() {
+        let cfg = SwingConfig {
+            step_height: 0.1,
+            freeze_time: 0.0,
+            ..SwingConfig::default()
+        };
+        let mut s = SwingTrajectory::new(cfg);
+        s.start(0.0, 0.4, [0.0, 0.1, 0.0], 0.0);
+        s.update(0.0, [0.3, 0.1, 0.0], 0.0).unwrap();
+        let before = s.sample(0.2);
+        // Half-way (at the apex), cut to end at 0.32 s; a later end changes nothing.
+        s.end_at(0.32);
+        s.end_at(0.38);
+        s.update(0.2, [0.3, -0.05, 0.0], 0.0).unwrap();
+        let now = s.sample(0.2);
+        let end = s.sample(0.32);
+        for k in 0..3 {
+            // Continuous where it was cut, at rest on the footstep at the new end.
+            assert!(close(before.pos[k], now.pos[k], 1e-7), "{before:?} {now:?}");
+            assert!(close(before.vel[k], now.vel[k], 1e-6), "{before:?} {now:?}");
+            assert!(close(end.vel[k], 0.0, 1e-6), "{end:?}");
+        }
+        assert!(close(end.pos[0], 0.3, 1e-7) && close(end.pos[1], -0.05, 1e-7));
+        assert!(close(end.pos[2], 0.0, 1e-7), "{end:?}");
+        // Past the new end it is a late touchdown: reaching down.
+        assert!(s.sample(0.34).pos[2] < 0.0);
     }
 
     #[test]
