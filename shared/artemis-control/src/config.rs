@@ -198,7 +198,10 @@ impl StepTimeAdaptation {
             return Err(format!("min_phase {} must be in [0, 1]", self.min_phase));
         }
         if !(self.remaining >= 0.05 && self.remaining.is_finite()) {
-            return Err(format!("remaining {} must be at least 0.05 s", self.remaining));
+            return Err(format!(
+                "remaining {} must be at least 0.05 s",
+                self.remaining
+            ));
         }
         Ok(())
     }
@@ -846,6 +849,16 @@ mod tests {
                 "blocked_touchdown_phase = 0.85",
                 "blocked_touchdown_phase = 1.5",
                 "walk.blocked_touchdown_phase",
+            ),
+            (
+                "remaining = 0.12",
+                "remaining = 0.01",
+                "walk.step_time_adaptation",
+            ),
+            (
+                "min_phase = 0.4",
+                "min_phase = nan",
+                "walk.step_time_adaptation",
             ),
             (
                 "blocked_touchdown_height = 0.003",

@@ -621,7 +621,6 @@ impl Walk {
                 {
                     self.gait.end_swing_at(f, time + a.remaining);
                     self.swing[f].end_at(time + a.remaining);
-                    eprintln!("STA t {time:.3} foot {f} inward {inward:.3} phase {:.2}", timing.swing_phase);
                 }
             }
             // On a solver failure the previous trajectory is kept.
