@@ -608,20 +608,15 @@ impl Walk {
             };
             fs.position[2] = self.footstep_height();
             let a = &c.step_time_adaptation;
-            if a.enabled && !flight_gait && !running_set && fs.clamped {
-                // Inward: toward the stance foot, across the heading's lateral axis.
-                let lateral = [-heading.sin(), heading.cos()];
-                let side = if f == 0 { 1.0 } else { -1.0 };
-                let inward = -side
-                    * ((fs.unclamped[0] - fs.position[0]) * lateral[0]
-                        + (fs.unclamped[1] - fs.position[1]) * lateral[1]);
-                if inward > a.inward
-                    && timing.swing_phase >= a.min_phase
-                    && timing.remaining_swing > a.remaining
-                {
-                    self.gait.end_swing_at(f, time + a.remaining);
-                    self.swing[f].end_at(time + a.remaining);
-                }
+            if a.enabled
+                && !flight_gait
+                && !running_set
+                && fs.held_inward(f) > a.inward
+                && timing.swing_phase >= a.min_phase
+                && timing.remaining_swing > a.remaining
+            {
+                self.gait.end_swing_at(f, time + a.remaining);
+                self.swing[f].end_at(time + a.remaining);
             }
             // On a solver failure the previous trajectory is kept.
             let _ = self.swing[f].update(time, fs.position, fs.yaw);

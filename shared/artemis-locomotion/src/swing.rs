@@ -363,14 +363,18 @@ mod tests {
         (a - b).abs() <= tol
     }
 
-    #[test]
-    fn quintic_and_ninth_order_meet_their_boundary_conditions_and_the_apex() {
-        let cfg = SwingConfig {
+    /// A 0.1 m step height and no freeze window: every update re-solves.
+    fn apex_config() -> SwingConfig {
+        SwingConfig {
             step_height: 0.1,
             freeze_time: 0.0,
             ..SwingConfig::default()
-        };
-        let mut s = SwingTrajectory::new(cfg);
+        }
+    }
+
+    #[test]
+    fn quintic_and_ninth_order_meet_their_boundary_conditions_and_the_apex() {
+        let mut s = SwingTrajectory::new(apex_config());
         s.start(1.0, 0.4, [0.1, 0.2, 0.02], 0.0);
         s.update(1.0, [0.4, 0.1, 0.02], 0.3).unwrap();
         let a = s.sample(1.0);
@@ -402,12 +406,7 @@ mod tests {
 
     #[test]
     fn a_swing_ended_early_reaches_its_footstep_at_rest_at_the_new_end() {
-        let cfg = SwingConfig {
-            step_height: 0.1,
-            freeze_time: 0.0,
-            ..SwingConfig::default()
-        };
-        let mut s = SwingTrajectory::new(cfg);
+        let mut s = SwingTrajectory::new(apex_config());
         s.start(0.0, 0.4, [0.0, 0.1, 0.0], 0.0);
         s.update(0.0, [0.3, 0.1, 0.0], 0.0).unwrap();
         let before = s.sample(0.2);

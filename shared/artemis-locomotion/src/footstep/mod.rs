@@ -156,6 +156,19 @@ pub struct Footstep {
     pub clamped: bool,
 }
 
+impl Footstep {
+    /// How far the limits held this step of `swing_foot` back toward the stance foot's side
+    /// (across the touchdown heading), m: positive when the planner asked for a crossed or
+    /// too-narrow step. Zero when nothing was clamped.
+    pub fn held_inward(&self, swing_foot: usize) -> f64 {
+        let lateral = [-self.yaw.sin(), self.yaw.cos()];
+        let side = if swing_foot == 0 { 1.0 } else { -1.0 };
+        -side
+            * ((self.unclamped[0] - self.position[0]) * lateral[0]
+                + (self.unclamped[1] - self.position[1]) * lateral[1])
+    }
+}
+
 /// Rotation by `yaw` of a planar vector.
 pub fn rot2(yaw: f64, v: [f64; 2]) -> [f64; 2] {
     let (s, c) = yaw.sin_cos();
@@ -300,6 +313,7 @@ mod tests {
                 inp.com_vel = [3.0, if swing == 0 { -3.0 } else { 3.0 }, 0.0];
                 let f = p.plan(&inp);
                 assert!(f.clamped);
+                assert!(f.held_inward(swing) > 0.1, "{kind:?} {swing}");
                 let dy = f.position[1] - inp.stance[1];
                 let side = if swing == 0 { 1.0 } else { -1.0 };
                 assert!(side * dy >= 0.12 - 1e-12, "{kind:?} {swing}: {dy}");
