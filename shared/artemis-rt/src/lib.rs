@@ -204,15 +204,9 @@ impl Realtime {
                 // Validated: within the mask.
                 let _ = set.set(*c as usize);
             }
-            let mut err = None;
-            for tid in tasks() {
-                if let Err(e) = nix::sched::sched_setaffinity(Pid::from_raw(tid), &set) {
-                    err = Some(e);
-                }
-            }
-            match err {
-                None => rt.cpus = Some(list),
-                Some(e) => {
+            match set_affinity(&tasks(), &set) {
+                Ok(()) => rt.cpus = Some(list),
+                Err(e) => {
                     rt.refused
                         .push((Grant::Cpu, format!("CPU affinity {list}"), e.desc().into()))
                 }
@@ -342,6 +336,19 @@ fn cpu_list(cpus: &[i64]) -> String {
         i = j + 1;
     }
     out.join(",")
+}
+
+/// Sets `set` on each thread of `tids`, the last refusal if any. A thread that ended after
+/// `/proc/self/task` was read (ESRCH) needs no mask and is not a refusal.
+fn set_affinity(tids: &[i32], set: &CpuSet) -> nix::Result<()> {
+    let mut err = Ok(());
+    for &tid in tids {
+        match nix::sched::sched_setaffinity(Pid::from_raw(tid), set) {
+            Ok(()) | Err(nix::errno::Errno::ESRCH) => {}
+            Err(e) => err = Err(e),
+        }
+    }
+    err
 }
 
 /// This process's thread ids (`/proc/self/task`); the calling thread's if that is unreadable.

@@ -103,6 +103,25 @@ fn the_current_cpus_are_applied_and_reported() {
 }
 
 #[test]
+fn a_thread_that_ended_before_its_mask_was_set_is_no_refusal() {
+    // The race a process with short-lived threads (or a test binary) has between listing its
+    // threads and setting each one's mask.
+    let set = nix::sched::sched_getaffinity(Pid::from_raw(0)).unwrap();
+    let ended = std::thread::spawn(nix::unistd::gettid)
+        .join()
+        .unwrap()
+        .as_raw();
+    assert_eq!(
+        nix::sched::sched_setaffinity(Pid::from_raw(ended), &set),
+        Err(nix::errno::Errno::ESRCH)
+    );
+    assert_eq!(set_affinity(&[0, ended], &set), Ok(()));
+    let mut none = CpuSet::new();
+    none.set(MAX_CPUS - 1).unwrap();
+    assert!(set_affinity(&[ended, 0], &none).is_err());
+}
+
+#[test]
 fn refusals_make_exactly_one_warning_naming_each_and_how_to_grant_it() {
     // Real refusals that need no privileges to provoke: the kernel rejects a FIFO priority
     // above 99 and a CPU this machine lacks (nothing is changed by either). Validation would
