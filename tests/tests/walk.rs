@@ -152,17 +152,18 @@ fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
     assert_eq!(applied, Some(4), "pushes applied per the sim: {log}");
 }
 
-/// Blind walking over unseen obstacles (Figure 4.8): the `boxes-low` scene, 40 boxes 1–2 cm
-/// high over x in [0.5, 4] m, walked at 0.2 m/s. The controller gets no terrain data; it
-/// meets each box as an early touchdown, or as a mid-sole contact the force sensors miss.
-/// With the committed configuration 28 of 28 runs crossed, and 10 of 10 in the sweep; with the
-/// arms 26° wide (tried) 6 of 10. A tick or two of difference in when a command takes effect
-/// varies the run (docs/LOCOMOTION.md, "Blind walking over the box field", where
-/// `artemis-box-sweep` measures other fields and heights the same way).
+/// Blind walking over unseen obstacles (Figure 4.8): the `boxes` scene, 40 boxes 2–4 cm high
+/// over x in [0.5, 4] m, walked at 0.2 m/s. The controller gets no terrain data; it meets each
+/// box as an early touchdown, or as a mid-sole contact the force sensors miss. With the
+/// committed configuration 6 of 6 runs crossed in `artemis-box-sweep --scene boxes --runs 6`,
+/// and 59 of 64 random 2–4 cm fields (before the Walking column's angular-momentum weight of
+/// 1 about x and y, this field felled the robot). A tick or two of difference in when a
+/// command takes effect varies the run (docs/LOCOMOTION.md, "Blind walking over the box
+/// field", where `artemis-box-sweep` measures other fields and heights the same way).
 #[test]
 fn walks_blind_across_the_box_field() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
-    let course = Course::box_field("boxes-low");
+    let course = Course::box_field("boxes");
     let mut r = crossing::start("walkboxes", &course);
     let run = crossing::walk_across(&mut r, &course);
     eprintln!(
