@@ -81,9 +81,10 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
 
 /// Forward speed held for 20 s in CI (ramped at the `[walk.commands]` slew limit). With a
 /// 0.45 s swing throughout, 0.6 m/s came within 0.001 rad of the hip roll limit or tripped the
-/// thigh-forearm self-collision margin; with the 0.35 s swing CI holds 0.8
-/// (docs/LOCOMOTION.md).
-const TOP_SPEED: f64 = 0.8;
+/// thigh-forearm self-collision margin; with the 0.35 s swing CI held 0.8, and with the
+/// Walking column's angular-momentum weight of 1 about x and y it holds 1.0 (3 of 3 runs;
+/// 1.1 fell in 2 of 2 within 20 s; docs/LOCOMOTION.md).
+const TOP_SPEED: f64 = 1.0;
 /// Largest impulse survived while stepping in place, at random gait phase and direction:
 /// `PUSH_N` for 0.1 s at the pelvis (README, "Walking").
 const PUSH_N: f64 = 40.0;
