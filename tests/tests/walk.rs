@@ -86,8 +86,9 @@ fn walks_in_place_forward_backward_sideways_turns_and_stops_into_balance() {
 /// 1.1 fell in 2 of 2 within 20 s; docs/LOCOMOTION.md).
 const TOP_SPEED: f64 = 1.0;
 /// Largest impulse survived while stepping in place, at random gait phase and direction:
-/// `PUSH_N` for 0.1 s at the pelvis (README, "Walking").
-const PUSH_N: f64 = 40.0;
+/// `PUSH_N` for 0.1 s at the pelvis (docs/LOCOMOTION.md). 60 N passed 3 of 3 runs with these
+/// phases and directions, 80 N fell; 40 N before the Walking column's angular-momentum change.
+const PUSH_N: f64 = 60.0;
 
 #[test]
 fn sustains_top_speed_for_20_s_and_recovers_pushes_by_stepping() {
