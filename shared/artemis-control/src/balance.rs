@@ -230,16 +230,23 @@ impl Balance {
     }
 }
 
-/// Each foot's toe and heel points on the ground under its lower one, as WALK holds a foot at
-/// touchdown. BALANCE after a stop starts on the touchdown of the last step, often a foot that
-/// landed heel or toe first: held pitched, its raised end would never bear the force the WBC
-/// plans on it, and the real support would be a triangle whose diagonal runs through the
-/// support centre, the CoM target.
+/// Puts foot `f`'s toe and heel points (`2f`, `2f + 1`) on the ground under the lower one and
+/// returns that height. A foot that landed heel or toe first is held flat, not pitched: held
+/// pitched, its raised end would never bear the force the WBC plans on it.
+pub(crate) fn flatten_foot(points: &mut [Vec3; 4], f: usize) -> f64 {
+    let z = points[2 * f].z.min(points[2 * f + 1].z);
+    points[2 * f].z = z;
+    points[2 * f + 1].z = z;
+    z
+}
+
+/// Both feet flattened, as WALK holds each foot at touchdown. BALANCE after a stop starts on
+/// the touchdown of the last step, often a foot that landed heel or toe first; held pitched,
+/// the real support would be a triangle whose diagonal runs through the support centre, the
+/// CoM target.
 fn flat_feet(mut points: [Vec3; 4]) -> [Vec3; 4] {
     for f in 0..2 {
-        let z = points[2 * f].z.min(points[2 * f + 1].z);
-        points[2 * f].z = z;
-        points[2 * f + 1].z = z;
+        flatten_foot(&mut points, f);
     }
     points
 }

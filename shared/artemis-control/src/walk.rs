@@ -509,10 +509,10 @@ impl Walk {
                         // Hold the new stance points where they landed (no-slip), on the
                         // ground under the lower one: a foot that lands pitched (heel or toe
                         // first, as after a flight) is flattened onto it, not held pitched.
-                        let z = st.points[2 * foot].z.min(st.points[2 * foot + 1].z);
+                        let mut landed = st.points;
+                        let z = crate::balance::flatten_foot(&mut landed, foot);
                         for k in [2 * foot, 2 * foot + 1] {
-                            self.stance_points[k] = st.points[k];
-                            self.stance_points[k].z = z;
+                            self.stance_points[k] = landed[k];
                         }
                         self.ground_z = z;
                         self.footholds[self.foothold_next] = z;
@@ -608,8 +608,8 @@ impl Walk {
             };
             fs.position[2] = self.footstep_height();
             let a = &c.step_time_adaptation;
+            // `running_set` covers gaits with flights too.
             if a.enabled
-                && !flight_gait
                 && !running_set
                 && fs.held_inward(f) > a.inward
                 && timing.swing_phase >= a.min_phase
